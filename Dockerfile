@@ -1,0 +1,10 @@
+FROM python:3.11-slim
+WORKDIR /opt/gcs-swarm
+COPY pyproject.toml README.md ./
+COPY gcs_swarm ./gcs_swarm
+COPY sim_bridge ./sim_bridge
+COPY missions ./missions
+RUN pip install --no-cache-dir .
+ENV MPLBACKEND=Agg
+ENTRYPOINT ["gcs-swarm"]
+CMD ["simulate", "missions/paper/case2-barrier-bounded.yaml", "--out", "/tmp/out"]

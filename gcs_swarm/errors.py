@@ -1,0 +1,36 @@
+"""User-facing errors. Each one is printed as a single clear line and maps to an exit code."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class GeometryError(ValueError):
+    """Invalid geometric input: a non-planar, repeated-vertex or self-intersecting region."""
+
+
+@dataclass
+class MissionError(ValueError):
+    """A mission file problem, located by file, line and dotted key path.
+
+    Printed as ``file:line: key.path: message`` (the line is omitted when unknown).
+    """
+
+    file: str
+    line: int | None
+    key_path: str
+    message: str
+
+    def __str__(self) -> str:
+        where = f"{self.file}:{self.line}" if self.line is not None else self.file
+        key = f" {self.key_path}:" if self.key_path else ""
+        return f"{where}:{key} {self.message}"
+
+
+class UsageError(ValueError):
+    """Bad command-line arguments (exit code 2)."""
+
+
+EXIT_COMPLETED = 0
+EXIT_NOT_COMPLETED = 1
+EXIT_BAD_INPUT = 2
