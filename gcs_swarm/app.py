@@ -1,0 +1,95 @@
+"""The one place objects are wired: each CLI command's job, returning its exit code."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_COMPLETED, EXIT_NOT_COMPLETED, MissionError
+from gcs_swarm.mission.domain import Mission
+from gcs_swarm.mission.loader import load_mission
+from gcs_swarm.output.metrics import Track
+from gcs_swarm.output.report import summarise, write_outputs
+from gcs_swarm.sim.kinematic import SimulationResult, simulate
+
+SNAPSHOT_COUNT = 6
+
+
+def _load(path: str, err: Console) -> Mission | None:
+    try:
+        return load_mission(path)
+    except MissionError as exc:
+        err.print(f"[red]error:[/red] {exc}", highlight=False, markup=True)
+        return None
+
+
+def run_check(path: str) -> int:
+    """`gcs-swarm check`: validate only."""
+    err = Console(stderr=True)
+    mission = _load(path, err)
+    if mission is None:
+        return EXIT_BAD_INPUT
+    Console().print(
+        f"{path}: ok — {mission.name}: {mission.vehicles.count} vehicles, "
+        f"{type(mission.task).__name__.removesuffix('Task').lower()} task, "
+        f"{mission.duration_s:g} s",
+        highlight=False,
+    )
+    return EXIT_COMPLETED
+
+
+def _snapshot_times(mission: Mission) -> list[float]:
+    return list(np.linspace(0.0, mission.duration_s, SNAPSHOT_COUNT))
+
+
+def result_track(result: SimulationResult) -> Track:
+    """The logged trajectories of a simulation as a Track."""
+    return Track(result.t_s, result.pos_m, result.vel_m_s, result.alive)
+
+
+def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
+    """`gcs-swarm simulate`: the kinematic simulation of eq. 10 and its outputs."""
+    err = Console(stderr=True)
+    mission = _load(path, err)
+    if mission is None:
+        return EXIT_BAD_INPUT
+    console = Console(quiet=quiet)
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.percentage:>5.1f}%"),
+        TimeRemainingColumn(),
+        console=console,
+        disable=quiet or not sys.stderr.isatty() and not console.is_terminal,
+        transient=True,
+    ) as progress:
+        job = progress.add_task(f"simulating {mission.name}", total=1.0)
+        result = simulate(
+            mission,
+            on_progress=lambda f: progress.update(job, completed=f),
+            snapshot_times_s=_snapshot_times(mission),
+        )
+    track = result_track(result)
+    summary = summarise(mission, result.motion, track, result.centroid_m[-1],
+                        completed=result.completed,
+                        extra={"seed": mission.seed, "rate_hz": mission.control.rate_hz})
+    snaps = [
+        (s.t_s, s.region, s.partition.projected_b, s.partition.cell_vertices_b,
+         s.partition.centroid_b)
+        for s in result.snapshots
+    ]
+    files = write_outputs(Path(out_dir), mission, result.motion, track, summary,
+                          cost=(result.t_s, result.cost), cell_snapshots=snaps)
+    console.print(
+        f"{mission.name}: {'completed' if result.completed else 'NOT completed'} in "
+        f"{summary['duration_s']:.1f} s — coverage {summary['coverage_fraction']:.3f}, "
+        f"min separation {summary['min_separation_m']:.2f} m, max speed "
+        f"{summary['max_speed_mps']:.2f} m/s, final CVT error {summary['final_cvt_error_m']:.4f} m",
+        highlight=False,
+    )
+    console.print(f"wrote {len(files)} files to {out_dir}", highlight=False)
+    return EXIT_COMPLETED if result.completed else EXIT_NOT_COMPLETED

@@ -1,0 +1,51 @@
+"""`gcs-swarm` command line: parse arguments, call the app, exit with DESIGN.md's codes."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from gcs_swarm import __version__
+from gcs_swarm.errors import EXIT_BAD_INPUT
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with code 2 and one clear line (it already does; keep it explicit)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="gcs-swarm", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"gcs-swarm {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    check = sub.add_parser("check", help="validate a mission file")
+    check.add_argument("mission")
+    sim = sub.add_parser("simulate", help="kinematic simulation of eq. 10, no MAVLink")
+    sim.add_argument("mission")
+    sim.add_argument("--out", required=True, help="output directory")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from gcs_swarm import app  # heavy imports (matplotlib, scipy) only after parsing
+
+    try:
+        if args.command == "check":
+            return app.run_check(args.mission)
+        if args.command == "simulate":
+            return app.run_simulate(args.mission, args.out, quiet=args.quiet)
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        return 130
+    return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

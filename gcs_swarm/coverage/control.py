@@ -1,0 +1,91 @@
+"""The paper's coverage control laws as pure functions over arrays.
+
+All positions and velocities are (N, 3) arrays in the mission world frame (ENU, m, m/s);
+gains are the diagonals of the paper's diagonal gain matrices, shape (3,).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+FloatArray = NDArray[np.float64]
+
+
+def linear_law(centroid_m: ArrayLike, pos_m: ArrayLike, gain_diag: ArrayLike) -> FloatArray:
+    """Eq. 16: u_i = K-bar (C_Vi - p_i), K-bar diagonal positive definite. Returns (N, 3) m/s."""
+    err = np.asarray(centroid_m, dtype=float) - np.asarray(pos_m, dtype=float)
+    return err * np.asarray(gain_diag, dtype=float)
+
+
+def bounded_law(
+    centroid_m: ArrayLike, pos_m: ArrayLike, gain_diag: ArrayLike, gamma: float
+) -> FloatArray:
+    """Eq. 17: u_i = K tanh(gamma (C_Vi - p_i)), element-wise tanh. Returns (N, 3) m/s.
+
+    |u_i| never exceeds `bounded_law_max_speed(gain_diag)` (eq. 18).
+    """
+    err = np.asarray(centroid_m, dtype=float) - np.asarray(pos_m, dtype=float)
+    return np.tanh(gamma * err) * np.asarray(gain_diag, dtype=float)
+
+
+def bounded_law_max_speed(gain_diag: ArrayLike) -> float:
+    """Eq. 18: the bound sqrt(k_x^2 + k_y^2 + k_z^2) on |u_i| of eq. 17, m/s."""
+    return float(np.linalg.norm(np.asarray(gain_diag, dtype=float)))
+
+
+def repulsion(
+    pos_m: ArrayLike,
+    gain_diag: ArrayLike,
+    gamma: float,
+    distance_m: float,
+    comm_range_m: float = np.inf,
+) -> FloatArray:
+    """The pairwise term of eq. 37, summed over neighbours j in N_i (eq. 2).
+
+    sum_j K_ij tanh(gamma max(0, d_c^2 - |p_i - p_j|^2)) (p_i - p_j) / |p_i - p_j|.
+    Only pairs closer than d_c contribute (the max() vanishes beyond), so a k-d tree query
+    keeps this O(N log N). Coincident vehicles get no push from each other (no direction).
+    """
+    pos = np.asarray(pos_m, dtype=float)
+    out = np.zeros_like(pos)
+    reach = min(distance_m, comm_range_m)
+    if len(pos) < 2 or reach <= 0.0:
+        return out
+    pairs = cKDTree(pos).query_pairs(reach, output_type="ndarray")
+    if len(pairs) == 0:
+        return out
+    i, j = pairs[:, 0], pairs[:, 1]
+    diff = pos[i] - pos[j]
+    dist = np.linalg.norm(diff, axis=1)
+    ok = dist > 0.0
+    i, j, diff, dist = i[ok], j[ok], diff[ok], dist[ok]
+    mag = np.tanh(gamma * np.maximum(0.0, distance_m**2 - dist**2))
+    push = (mag / dist)[:, None] * diff * np.asarray(gain_diag, dtype=float)
+    np.add.at(out, i, push)
+    np.add.at(out, j, -push)
+    return out
+
+
+def repulsive_law(
+    centroid_m: ArrayLike,
+    pos_m: ArrayLike,
+    gain_diag: ArrayLike,
+    gamma: float,
+    repulsion_gain_diag: ArrayLike,
+    distance_m: float,
+    comm_range_m: float = np.inf,
+) -> FloatArray:
+    """Eq. 37: eq. 17 plus pairwise repulsion from neighbours closer than d_c."""
+    return bounded_law(centroid_m, pos_m, gain_diag, gamma) + repulsion(
+        pos_m, repulsion_gain_diag, gamma, distance_m, comm_range_m
+    )
+
+
+def clamp_speed(vel_m_s: ArrayLike, max_speed_m_s: float) -> FloatArray:
+    """Scale each row down to at most max_speed_m_s (u_max of eq. 11), keeping direction."""
+    vel = np.asarray(vel_m_s, dtype=float)
+    speed = np.linalg.norm(vel, axis=1)
+    scale = np.minimum(1.0, max_speed_m_s / np.maximum(speed, 1e-300))
+    return vel * scale[:, None]

@@ -1,0 +1,88 @@
+"""Run metrics shared by `simulate` and `fly`: coverage, separation, speed, CVT error."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from gcs_swarm.coverage.coverage import covered_mask, ground_samples, region_samples
+from gcs_swarm.coverage.motion import RegionMotion
+from gcs_swarm.coverage.sweep import SweepMotion
+from gcs_swarm.mission.domain import BarrierTask, Mission, PathTask, SweepTask
+
+FloatArray = NDArray[np.float64]
+
+COVERAGE_SPACING_M = 0.25
+
+
+@dataclass(frozen=True)
+class Track:
+    """Logged trajectories: t_s (T,), pos_m / vel_m_s (T, N, 3), alive (T, N)."""
+
+    t_s: FloatArray
+    pos_m: FloatArray
+    vel_m_s: FloatArray
+    alive: NDArray[np.bool_]
+
+    def live_points(self) -> FloatArray:
+        """All positions of live vehicles over the run, (K, 3)."""
+        return self.pos_m[self.alive]
+
+
+def min_separation_m(track: Track) -> float:
+    """Smallest distance between two live vehicles over the run (inf for < 2 vehicles)."""
+    best = np.inf
+    for pos, alive in zip(track.pos_m, track.alive, strict=True):
+        pts = pos[alive]
+        if len(pts) < 2:
+            continue
+        d, _ = cKDTree(pts).query(pts, k=2)
+        best = min(best, float(d[:, 1].min()))
+    return best
+
+
+def max_speed_m_s(track: Track) -> float:
+    """Largest speed of a live vehicle over the run."""
+    speeds = np.linalg.norm(track.vel_m_s, axis=2)[track.alive]
+    return float(speeds.max()) if speeds.size else 0.0
+
+
+def coverage_fraction(mission: Mission, motion: RegionMotion, track: Track) -> float:
+    """Fraction of the task's target covered by the sensors over the run.
+
+    barrier: area of B within r_s of the final live positions; sweep: volume of S within r_s
+    of any live position along the way; path: the ground field (or F(t)'s ground trace)
+    within the square camera footprint (or r_s) of any live position.
+    """
+    r_s = mission.vehicles.sensing_range_m
+    task = mission.task
+    if isinstance(task, BarrierTask):
+        targets = region_samples(motion.region_at(float(track.t_s[-1])), COVERAGE_SPACING_M)
+        final = track.pos_m[-1][track.alive[-1]]
+        return float(covered_mask(targets, final, r_s).mean())
+    if isinstance(task, SweepTask):
+        assert isinstance(motion, SweepMotion)
+        targets = motion.sample_volume(COVERAGE_SPACING_M * 2)
+        return float(covered_mask(targets, track.live_points(), r_s).mean())
+    assert isinstance(task, PathTask)
+    footprint = mission.vehicles.footprint_width_m
+    if task.field_m is not None:
+        targets = ground_samples(task.field_m, COVERAGE_SPACING_M)
+        sensors = track.live_points()[:, :2]
+        if footprint is not None:
+            return float(covered_mask(targets, sensors, footprint / 2, p=np.inf).mean())
+        return float(covered_mask(targets, sensors, r_s).mean())
+    targets = np.concatenate(
+        [region_samples(motion.region_at(float(t)), 0.5) for t in track.t_s[:: max(1, len(track.t_s) // 50)]]
+    )
+    return float(covered_mask(targets, track.live_points(), r_s).mean())
+
+
+def cvt_error_m(pos_m: FloatArray, centroid_m: FloatArray) -> float:
+    """Mean |C_Vi - p_i| over the vehicles given (NaN rows ignored)."""
+    err = np.linalg.norm(centroid_m - pos_m, axis=1)
+    err = err[np.isfinite(err)]
+    return float(err.mean()) if err.size else float("nan")
