@@ -1,0 +1,353 @@
+"""MAVLink 2 codec: a packer per (system id, component id) and a streaming frame parser.
+
+Bytes in, frames out; no sockets and no clocks (the signing packer takes ``now_unix_s`` once).
+The parser frames packets itself (header first), checks the CRC, and fully decodes only the
+message ids its consumer asked for; the rest are counted and kept raw (for the tlog), which is
+what makes parsing 100+ vehicles' telemetry cheap.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from collections import Counter
+from collections.abc import Callable, Collection
+from dataclasses import dataclass
+from operator import itemgetter
+
+from .dialect import MAVError, MAVLinkMessage, mavlink2
+from .signing import SignatureVerifier, SigningKey, signing_timestamp
+
+_H2 = struct.Struct("<BBBBBBBHB")
+_H1 = struct.Struct("<BBBBBB")
+_MAGIC_V2 = 0xFD
+_MAGIC_V1 = 0xFE
+_HEADER_V2 = 10
+_HEADER_V1 = 6
+_SIG_LEN = 13
+_CRC_EXTRA: dict[int, bytes] = {
+    mid: bytes((cls.crc_extra,)) for mid, cls in mavlink2.mavlink_map.items()
+}
+
+
+def _crc16_slow(data: bytes | memoryview, crc: int) -> int:
+    acc = mavlink2.x25crc()
+    acc.crc = crc
+    acc.accumulate(bytes(data))
+    return acc.crc
+
+
+#: CRC-16/MCRF4XX(data, initial) -> crc; fastcrc when installed (it takes memoryviews).
+_crc16_update: Callable[[bytes | memoryview, int], int] = (
+    mavlink2.mcrf4xx if mavlink2.mcrf4xx is not None else _crc16_slow
+)
+
+
+class Frame:
+    """One MAVLink packet as received.
+
+    ``raw`` the whole packet (header .. CRC .. signature); ``msg`` the decoded pymavlink message,
+    or None when the consumer did not ask for this message id.
+    """
+
+    __slots__ = ("comp_id", "msg", "msg_id", "raw", "seq", "signed", "sys_id")
+
+    def __init__(
+        self,
+        raw: bytes,
+        msg_id: int,
+        sys_id: int,
+        comp_id: int,
+        seq: int,
+        signed: bool,
+        msg: MAVLinkMessage | None,
+    ) -> None:
+        self.raw = raw
+        self.msg_id = msg_id
+        self.sys_id = sys_id
+        self.comp_id = comp_id
+        self.seq = seq
+        self.signed = signed
+        self.msg = msg
+
+    def __repr__(self) -> str:
+        name = self.msg.get_type() if self.msg is not None else f"id {self.msg_id}"
+        return f"Frame({name} from {self.sys_id}/{self.comp_id} seq {self.seq})"
+
+
+@dataclass
+class ParserStats:
+    """Counts of what a parser saw (packets unless named bytes)."""
+
+    frames: int = 0
+    decoded: int = 0
+    skipped: int = 0
+    crc_errors: int = 0
+    decode_errors: int = 0
+    rejected: int = 0
+    junk_bytes: int = 0
+
+
+class FrameParser:
+    """Streaming MAVLink 1/2 frame parser for one link.
+
+    ``wanted_ids``: message ids to decode fully (None = all); other known ids are CRC-checked,
+    counted in ``skipped_by_id`` and returned with ``msg=None``. ``verifier``: when set, frames
+    that fail it (unsigned, bad signature, replay) are dropped and counted in ``stats.rejected``
+    (the verifier keeps the detail). ``keep_undecoded``: return skipped frames too (for a tlog).
+    """
+
+    def __init__(
+        self,
+        *,
+        wanted_ids: Collection[int] | None = None,
+        verifier: SignatureVerifier | None = None,
+        keep_undecoded: bool = True,
+    ) -> None:
+        self._wanted = None if wanted_ids is None else frozenset(wanted_ids)
+        self._verifier = verifier
+        self._keep_undecoded = keep_undecoded
+        self._buf = bytearray()
+        self.stats = ParserStats()
+        self.skipped_by_id: Counter[int] = Counter()
+
+    @property
+    def verifier(self) -> SignatureVerifier | None:
+        """The signature verifier in use (None on an unsigned link)."""
+        return self._verifier
+
+    def set_wanted(self, wanted_ids: Collection[int] | None) -> None:
+        """Change which message ids are decoded (None = all)."""
+        self._wanted = None if wanted_ids is None else frozenset(wanted_ids)
+
+    def feed_datagram(self, data: bytes) -> list[Frame]:
+        """Parse one UDP datagram: whole packets only; a truncated tail is dropped."""
+        out: list[Frame] = []
+        used = self._parse(data, out)
+        if used < len(data):
+            self.stats.junk_bytes += len(data) - used
+        return out
+
+    def feed(self, data: bytes | bytearray) -> list[Frame]:
+        """Append bytes from a stream and return every complete frame they finish."""
+        if self._buf:
+            self._buf += data
+            data = bytes(self._buf)
+        elif not isinstance(data, bytes):
+            data = bytes(data)
+        out: list[Frame] = []
+        used = self._parse(data, out)
+        self._buf = bytearray(data[used:])
+        return out
+
+    def _parse(self, data: bytes, out: list[Frame]) -> int:
+        """Append the frames found in data to out; return how many bytes were consumed."""
+        i = 0
+        n = len(data)
+        stats = self.stats
+        wanted = self._wanted
+        verifier = self._verifier
+        view = memoryview(data)
+        while i < n:
+            magic = data[i]
+            if magic == _MAGIC_V2:
+                if n - i < _HEADER_V2:
+                    break
+                _, plen, iflags, _, seq, sys_id, comp_id, id_lo, id_hi = _H2.unpack_from(data, i)
+                if iflags & ~0x01:
+                    stats.junk_bytes += 1
+                    i += 1
+                    continue
+                signed = iflags == 1
+                total = _HEADER_V2 + plen + 2 + (_SIG_LEN if signed else 0)
+                msg_id = id_lo | (id_hi << 16)
+                crc_end = i + _HEADER_V2 + plen
+            elif magic == _MAGIC_V1:
+                if n - i < _HEADER_V1:
+                    break
+                _, plen, seq, sys_id, comp_id, msg_id = _H1.unpack_from(data, i)
+                signed = False
+                total = _HEADER_V1 + plen + 2
+                crc_end = i + _HEADER_V1 + plen
+            else:
+                j = _next_magic(data, i + 1)
+                stats.junk_bytes += j - i
+                i = j
+                continue
+            if n - i < total:
+                break
+            extra = _CRC_EXTRA.get(msg_id)
+            if extra is not None:
+                crc = _crc16_update(extra, _crc16_update(view[i + 1 : crc_end], 0xFFFF))
+                if crc != data[crc_end] | (data[crc_end + 1] << 8):
+                    # not a packet (or a corrupt one): resynchronise on the next magic byte
+                    stats.crc_errors += 1
+                    stats.junk_bytes += 1
+                    i += 1
+                    continue
+            raw = data[i : i + total] if (i or total != n) else data
+            i += total
+            stats.frames += 1
+            if verifier is not None and not verifier.check(raw, msg_id):
+                stats.rejected += 1
+                continue
+            msg: MAVLinkMessage | None = None
+            if extra is not None and (wanted is None or msg_id in wanted):
+                try:
+                    msg = _decode(raw, msg_id, magic == _MAGIC_V2, signed)
+                except (MAVError, struct.error, TypeError, ValueError):
+                    stats.decode_errors += 1
+                    continue
+                stats.decoded += 1
+            else:
+                stats.skipped += 1
+                self.skipped_by_id[msg_id] += 1
+                if not self._keep_undecoded:
+                    continue
+            out.append(Frame(raw, msg_id, sys_id, comp_id, seq, signed, msg))
+        return i
+
+
+class _Decoder:
+    """Payload -> pymavlink message for one message type (wire order -> field order, arrays,
+    strings), without pymavlink's second header parse and CRC (the parser checked it)."""
+
+    def __init__(self, cls: type[MAVLinkMessage]) -> None:
+        self.cls = cls
+        self.unpacker: struct.Struct = cls.unpacker
+        self.size = cls.unpacker.size
+        # index of each wire-order field's first value in the unpacked tuple
+        starts: list[int] = []
+        pos = 0
+        for length in cls.lengths:
+            starts.append(pos)
+            pos += length
+        self.plan = [(starts[o], cls.lengths[o]) for o in cls.orders]
+        self.simple = all(length == 1 for length in cls.lengths)
+        self.getter = itemgetter(*cls.orders) if len(cls.orders) > 1 else None
+        fmt = cls.unpacker.format
+        self.has_strings = "s" in (fmt if isinstance(fmt, str) else fmt.decode())
+        self.build = _make_builder(cls)
+
+    def __call__(self, payload: bytes) -> tuple[object, ...] | list[object]:
+        """The field values in declaration order."""
+        if len(payload) < self.size:  # MAVLink 2 trims trailing zero bytes
+            payload = payload + bytes(self.size - len(payload))
+        t = self.unpacker.unpack_from(payload)
+        args: tuple[object, ...] | list[object]
+        if self.simple:
+            args = self.getter(t) if self.getter is not None else (t[0],)
+        else:
+            args = [t[s] if n == 1 else list(t[s : s + n]) for s, n in self.plan]
+        if self.has_strings:
+            args = [a.rstrip(b"\x00") if isinstance(a, bytes) else a for a in args]
+        return args
+
+
+_Builder = Callable[..., MAVLinkMessage]
+
+
+def _make_builder(cls: type[MAVLinkMessage]) -> _Builder:
+    """A function that fills a ``cls`` instance from decoded values in one dict display.
+
+    pymavlink's constructors cost about half of a decode (base-class init, a throw-away header)
+    and only assign attributes; this assigns the same attributes directly. The generated source
+    uses only the dialect's own field names (Python identifiers).
+    """
+    fields = ", ".join(f"{name!r}: v[{k}]" for k, name in enumerate(cls.fieldnames))
+    source = (
+        "def build(v, header, msgbuf, payload, crc, signed, link_id):\n"
+        "    m = _new(_cls)\n"
+        f"    m.__dict__ = {{{fields}, '_header': header, '_msgbuf': msgbuf,"
+        " '_payload': payload, '_crc': crc, '_signed': signed, '_link_id': link_id,"
+        " '_fieldnames': _cls.fieldnames, '_type': _cls.msgname, '_instances': None,"
+        " '_instance_field': _cls.instance_field, '_instance_offset': _cls.instance_offset}\n"
+        "    return m\n"
+    )
+    namespace: dict[str, object] = {"_new": object.__new__, "_cls": cls}
+    exec(source, namespace)  # trusted: generated from the dialect's field names only
+    builder = namespace["build"]
+    assert callable(builder)
+    return builder  # type: ignore[no-any-return]
+
+
+_DECODERS: dict[int, _Decoder] = {}
+
+
+def _decode(raw: bytes, msg_id: int, v2: bool, signed: bool) -> MAVLinkMessage:
+    """Decode a CRC-checked packet into a pymavlink message with its header fields set.
+
+    The message object is filled directly (``__new__`` + ``__dict__``): pymavlink's
+    constructors cost about half of a decode and only assign these same attributes.
+    """
+    decoder = _DECODERS.get(msg_id)
+    if decoder is None:
+        decoder = _DECODERS[msg_id] = _Decoder(mavlink2.mavlink_map[msg_id])
+    hlen = _HEADER_V2 if v2 else _HEADER_V1
+    end = len(raw) - 2 - (_SIG_LEN if signed else 0)
+    values = decoder(raw[hlen:end])
+    if v2:
+        iflags, cflags, seq, sys_id, comp_id = raw[2], raw[3], raw[4], raw[5], raw[6]
+    else:
+        iflags, cflags, seq, sys_id, comp_id = 0, 0, raw[2], raw[3], raw[4]
+    return decoder.build(
+        values,
+        mavlink2.MAVLink_header(msg_id, iflags, cflags, end - hlen, seq, sys_id, comp_id),
+        bytearray(raw),
+        raw[hlen:end],
+        raw[end] | (raw[end + 1] << 8),
+        signed,
+        raw[end + 2] if signed else None,
+    )
+
+
+def _next_magic(buf: bytes, start: int) -> int:
+    """Index of the next MAVLink magic byte at or after start (len(buf) if none)."""
+    a = buf.find(_MAGIC_V2, start)
+    b = buf.find(_MAGIC_V1, start)
+    if a < 0:
+        return len(buf) if b < 0 else b
+    return a if b < 0 else min(a, b)
+
+
+class Packer:
+    """Packs messages as one MAVLink 2 (system id, component id) with its sequence numbers.
+
+    With a ``signing_key`` every packet is signed (``link_id``; timestamps start at
+    ``now_unix_s`` and increase by one per packet, as pymavlink's signer does).
+    """
+
+    def __init__(
+        self,
+        sys_id: int,
+        comp_id: int,
+        *,
+        signing_key: SigningKey | None = None,
+        link_id: int = 0,
+        now_unix_s: float | None = None,
+    ) -> None:
+        if not 1 <= sys_id <= 255 or not 0 <= comp_id <= 255:
+            raise ValueError(f"bad MAVLink ids sys {sys_id} comp {comp_id}")
+        self._mav = mavlink2.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
+        self.sys_id = sys_id
+        self.comp_id = comp_id
+        if signing_key is not None:
+            signing = self._mav.signing
+            signing.secret_key = signing_key.secret
+            signing.link_id = link_id
+            signing.sign_outgoing = True
+            signing.timestamp = signing_timestamp(time.time() if now_unix_s is None else now_unix_s)
+        self.packets = 0
+
+    @property
+    def mav(self) -> mavlink2.MAVLink:
+        """The underlying pymavlink object, for its ``*_encode`` message constructors."""
+        return self._mav
+
+    def pack(self, msg: MAVLinkMessage) -> bytes:
+        """Encode msg as the next packet of this sender (MAVLink 2, signed if configured)."""
+        mav = self._mav
+        raw = msg.pack(mav)
+        mav.seq = (mav.seq + 1) & 0xFF
+        self.packets += 1
+        return raw
