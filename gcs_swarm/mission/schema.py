@@ -1,0 +1,195 @@
+"""The mission file's structure and types, as strict pydantic v2 models.
+
+These models check only what one key can say about itself (type, shape, sign, range).
+Rules that relate keys to each other (condition 26, comm_range > sensing_range, polygon
+validity, failure ids within the team) live in ``gcs_swarm.mission.rules``, which also turns
+these models into the frozen domain objects. Key names are the ones users type; units are SI
+(m, s, m/s, Hz) and degrees only for latitude/longitude.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+Number = float  # strict mode: accepts int and float, rejects bools and strings
+Positive = Annotated[float, Field(gt=0)]
+Vec2 = Annotated[list[Number], Field(min_length=2, max_length=2)]
+Vec3 = Annotated[list[Number], Field(min_length=3, max_length=3)]
+PositiveVec3 = Annotated[list[Positive], Field(min_length=3, max_length=3)]
+
+
+class StrictModel(BaseModel):
+    """Base: no unknown keys, no type coercion, no NaN/inf, immutable."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _reject_unknown_keys(cls, data: object) -> object:
+        # extra="forbid" reports the key but not what was allowed; we want "did you mean".
+        if isinstance(data, dict):
+            allowed = [f.alias or name for name, f in cls.model_fields.items()]
+            for key in data:
+                if key not in allowed:
+                    raise PydanticCustomError(
+                        "unknown_key", "unknown key", {"key": key, "allowed": allowed}
+                    )
+        return data
+
+
+class OriginDoc(StrictModel):
+    """``origin: {lat, lon, alt}``: WGS-84 degrees and metres AMSL."""
+
+    lat: Annotated[float, Field(ge=-90, le=90)]
+    lon: Annotated[float, Field(ge=-180, le=180)]
+    alt: Number = 0.0
+
+
+class RandomBoxDoc(StrictModel):
+    """``random_box: {min, max, seed?}``: uniform start positions in an ENU box (m)."""
+
+    min: Vec3
+    max: Vec3
+    seed: Annotated[int, Field(ge=0)] | None = None
+
+
+class RandomPositionsDoc(StrictModel):
+    random_box: RandomBoxDoc
+
+
+def _positions_form(value: object) -> str | None:
+    if isinstance(value, list):
+        return "list"
+    if isinstance(value, dict):
+        return "random"
+    return None
+
+
+InitialPositions = Annotated[
+    Annotated[list[Vec3], Tag("list")] | Annotated[RandomPositionsDoc, Tag("random")],
+    Discriminator(
+        _positions_form,
+        custom_error_type="positions_form",
+        custom_error_message=(
+            "expected a list of [x, y, z] positions or {random_box: {min: [x, y, z], "
+            "max: [x, y, z]}}"
+        ),
+    ),
+]
+
+
+class VehiclesDoc(StrictModel):
+    count: Annotated[int, Field(ge=1)]
+    initial_positions: InitialPositions
+    max_speed: Positive
+    sensing_range: Positive
+    comm_range: Positive
+    footprint_width: Positive | None = None
+
+
+class RepulsionDoc(StrictModel):
+    """Eq. 37's pairwise term: diagonal K_ij and the distance d_c (m)."""
+
+    gains: PositiveVec3
+    distance: Positive
+
+
+class TrackingDoc(StrictModel):
+    """Section 8.2's tracking law gains; defaults are the paper's SITL values."""
+
+    l1: PositiveVec3 = [2.0, 2.5, 3.0]
+    l2: PositiveVec3 = [2.5, 3.0, 4.0]
+    lij: PositiveVec3 = [1.0, 1.0, 1.0]
+    mu1: Positive = 2.0
+    mu2: Positive = 1.5
+
+
+class ControlDoc(StrictModel):
+    law: Literal["linear", "bounded", "repulsive"]
+    gains: PositiveVec3
+    gamma: Positive = 1.0
+    repulsion: RepulsionDoc | None = None
+    rate_hz: Annotated[float, Field(ge=1, le=500)] = 20.0
+    setpoint: Literal["velocity", "position", "attitude"] = "velocity"
+    tracking: TrackingDoc | None = None
+
+
+class BarrierDoc(StrictModel):
+    polygon: list[Vec3]
+
+
+class BoxDoc(StrictModel):
+    min: Vec3
+    max: Vec3
+
+
+class ExtrudeDoc(StrictModel):
+    """A cross-section outline (u, v) extruded along the sweep axis from ``from`` to ``to``."""
+
+    outline: list[Vec2]
+    from_: Number = Field(alias="from")
+    to: Number
+
+
+class VolumePieceDoc(StrictModel):
+    """One piece of the sweep volume: exactly one of ``box`` or ``extrude``."""
+
+    box: BoxDoc | None = None
+    extrude: ExtrudeDoc | None = None
+
+
+class SweepDoc(StrictModel):
+    volume: list[VolumePieceDoc]
+    axis: Literal["x", "y", "z"]
+    speed: Positive
+    start: Number
+    end: Number
+
+
+class PathDoc(StrictModel):
+    polygon: list[Vec3]
+    waypoints: list[Vec3]
+    speed: Positive
+    max_accel: Positive = 1.0
+    field: list[Vec3] | None = None
+
+
+class TaskDoc(StrictModel):
+    """Exactly one of ``barrier``, ``sweep`` or ``path`` (checked in rules)."""
+
+    barrier: BarrierDoc | None = None
+    sweep: SweepDoc | None = None
+    path: PathDoc | None = None
+
+
+class FailureDoc(StrictModel):
+    """``{vehicle: <system id, 1-based>, kill_at: <mission time, s>}``."""
+
+    vehicle: int
+    kill_at: Number
+
+
+class MissionDoc(StrictModel):
+    """The whole mission file."""
+
+    name: str | None = None
+    frame: Literal["local", "geodetic"] = "local"
+    origin: OriginDoc | None = None
+    seed: Annotated[int, Field(ge=0)] = 0
+    duration: Positive
+    vehicles: VehiclesDoc
+    control: ControlDoc
+    task: TaskDoc
+    end_action: Literal["land", "rtl", "hold"] = "land"
+    failures: list[FailureDoc] = []
+    connections: list[str] = []
