@@ -1,0 +1,266 @@
+"""VehicleProxy: one vehicle's state, rebuilt from decoded telemetry (sans-IO).
+
+Feed it every decoded message from its system id with ``handle(msg, now_s)``; read positions
+and velocities in the mission frame (local ENU metres about the mission origin), computed
+through the vehicle's own NED origin: GPS_GLOBAL_ORIGIN when it has been received, otherwise
+derived from HOME_POSITION (home geodetic minus home's local x/y/z). ``now_s`` is mission-clock
+seconds (monotonic); nothing here reads a clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs_swarm.mavlink.dialect import MAVLinkMessage
+from gcs_swarm.mission.domain import Origin
+
+from .autopilots.base import AutopilotStrategy, FlightMode
+from .frames import VehicleFrame, origin_from_home
+
+FloatArray = NDArray[np.float64]
+
+MAV_COMP_ID_AUTOPILOT1 = 1
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY, MAV_STATE_FLIGHT_TERMINATION = 5, 6, 7
+MAV_SYS_STATUS_SENSOR_GPS = 0x20
+MAV_SYS_STATUS_PREARM_CHECK = 0x10000000
+MAV_TYPE_GCS = 6
+DEFAULT_LINK_TIMEOUT_S = 3.0  # MAVSDK DEFAULT_HEARTBEAT_TIMEOUT_S
+
+LANDED_UNDEFINED, LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = 0, 1, 2, 3, 4
+
+#: Message ids the proxy consumes (decode these, request their streams).
+HEARTBEAT, SYS_STATUS, ATTITUDE, LOCAL_POSITION_NED, GPS_GLOBAL_ORIGIN = 0, 1, 30, 32, 49
+BATTERY_STATUS, HOME_POSITION, EXTENDED_SYS_STATE, ATTITUDE_QUATERNION = 147, 242, 245, 31
+SYSTEM_TIME = 2
+CONSUMED_MESSAGE_IDS = frozenset(
+    {
+        HEARTBEAT,
+        SYS_STATUS,
+        ATTITUDE,
+        LOCAL_POSITION_NED,
+        GPS_GLOBAL_ORIGIN,
+        BATTERY_STATUS,
+        HOME_POSITION,
+        EXTENDED_SYS_STATE,
+    }
+)
+
+
+@dataclass(frozen=True)
+class Attitude:
+    """Body FRD attitude w.r.t. the vehicle's NED frame, rad (yaw 0 north, + clockwise)."""
+
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    rollspeed_rad_s: float
+    pitchspeed_rad_s: float
+    yawspeed_rad_s: float
+
+
+@dataclass(frozen=True)
+class Battery:
+    """Battery as reported: remaining 0..100 % (None if unknown), voltage V (None if unknown)."""
+
+    remaining_pct: float | None
+    voltage_v: float | None
+
+
+class VehicleProxy:
+    """State of one vehicle (one MAVLink system id, its autopilot component).
+
+    Positions before the vehicle's origin is known are None; so is everything not yet heard.
+    """
+
+    def __init__(
+        self, system_id: int, autopilot_strategy: AutopilotStrategy, mission_origin: Origin | None
+    ) -> None:
+        self.system_id = system_id
+        self.component_id = MAV_COMP_ID_AUTOPILOT1
+        self.strategy = autopilot_strategy
+        self.mission_origin = mission_origin
+        self.frame: VehicleFrame | None = None
+        self.origin: Origin | None = None
+        self.origin_source: str | None = None  # "GPS_GLOBAL_ORIGIN" | "HOME_POSITION"
+        self.mode = FlightMode.UNKNOWN
+        self.armed = False
+        self.system_status = 0
+        self.autopilot_id: int | None = None
+        self.last_heartbeat_s: float | None = None
+        self.first_heartbeat_s: float | None = None
+        self.heartbeats = 0
+        self.pos_ned_m: FloatArray | None = None
+        self.vel_ned_m_s: FloatArray | None = None
+        self.position_time_s: float | None = None
+        self.position_boot_ms: int | None = None
+        self.attitude: Attitude | None = None
+        self.battery = Battery(None, None)
+        self.landed_state = LANDED_UNDEFINED
+        self.sensors_present = 0
+        self.sensors_health = 0
+        self.sys_status_seen = False
+        self.home_lat_lon_alt: tuple[float, float, float] | None = None
+        self.home_ned_m: FloatArray | None = None
+        self._gps_origin: Origin | None = None
+        self._home_origin: Origin | None = None
+
+    # ---- input -------------------------------------------------------------------------
+
+    def handle(self, msg: MAVLinkMessage, now_s: float) -> None:
+        """Update the state from one decoded message of this vehicle (others are ignored)."""
+        header = msg.get_header()
+        if header.srcSystem != self.system_id:
+            return
+        msg_id = msg.get_msgId()
+        if msg_id == HEARTBEAT:
+            if header.srcComponent != self.component_id or msg.type == MAV_TYPE_GCS:
+                return  # only the autopilot's heartbeat carries mode/armed (MAVSDK rule)
+            self._on_heartbeat(msg, now_s)
+        elif msg_id == LOCAL_POSITION_NED:
+            self.pos_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
+            self.vel_ned_m_s = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+            self.position_time_s = now_s
+            self.position_boot_ms = int(msg.time_boot_ms)
+        elif msg_id == ATTITUDE:
+            self.attitude = Attitude(
+                msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed
+            )
+        elif msg_id == SYS_STATUS:
+            self.sys_status_seen = True
+            self.sensors_present = int(msg.onboard_control_sensors_present)
+            self.sensors_health = int(msg.onboard_control_sensors_health)
+            remaining = None if msg.battery_remaining < 0 else float(msg.battery_remaining)
+            voltage = None if msg.voltage_battery == 0xFFFF else msg.voltage_battery / 1000.0
+            if self.battery.remaining_pct is None or remaining is not None:
+                self.battery = Battery(remaining, voltage)
+        elif msg_id == BATTERY_STATUS:
+            if msg.id == 0 and msg.battery_remaining >= 0:
+                cells = [v for v in msg.voltages if v != 0xFFFF]
+                voltage = sum(cells) / 1000.0 if cells else self.battery.voltage_v
+                self.battery = Battery(float(msg.battery_remaining), voltage)
+        elif msg_id == EXTENDED_SYS_STATE:
+            self.landed_state = int(msg.landed_state)
+        elif msg_id == GPS_GLOBAL_ORIGIN:
+            self._gps_origin = Origin(
+                msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3
+            )
+            self._update_frame()
+        elif msg_id == HOME_POSITION:
+            self.home_lat_lon_alt = (msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+            self.home_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
+            self._home_origin = origin_from_home(*self.home_lat_lon_alt, self.home_ned_m)
+            self._update_frame()
+
+    def _on_heartbeat(self, msg: MAVLinkMessage, now_s: float) -> None:
+        self.autopilot_id = int(msg.autopilot)
+        self.mode = self.strategy.decode_mode(int(msg.base_mode), int(msg.custom_mode))
+        self.armed = bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED)
+        self.system_status = int(msg.system_status)
+        if self.first_heartbeat_s is None:
+            self.first_heartbeat_s = now_s
+        self.last_heartbeat_s = now_s
+        self.heartbeats += 1
+
+    def set_mission_origin(self, mission_origin: Origin) -> None:
+        """Set (or replace) the mission origin, e.g. taken from the first vehicle's home."""
+        self.mission_origin = mission_origin
+        self.frame = None
+        self._update_frame()
+
+    def _update_frame(self) -> None:
+        origin = self._gps_origin or self._home_origin
+        source = "GPS_GLOBAL_ORIGIN" if self._gps_origin is not None else "HOME_POSITION"
+        if origin is None:
+            return
+        if self.origin is not None and _same_origin(origin, self.origin) and self.frame:
+            self.origin_source = source
+            return
+        self.origin, self.origin_source = origin, source
+        if self.mission_origin is not None:
+            # once per origin: pymap3d is not called per message
+            self.frame = VehicleFrame.between(origin, self.mission_origin)
+
+    # ---- derived state -----------------------------------------------------------------
+
+    @property
+    def pos_enu_m(self) -> FloatArray | None:
+        """Position in the mission frame, ENU m (None until origin and position are known)."""
+        if self.frame is None or self.pos_ned_m is None:
+            return None
+        return self.frame.pos_enu_from_ned(self.pos_ned_m)
+
+    @property
+    def vel_enu_m_s(self) -> FloatArray | None:
+        """Velocity in the mission frame, ENU m/s (None until known)."""
+        if self.frame is None or self.vel_ned_m_s is None:
+            return None
+        return self.frame.vec_enu_from_ned(self.vel_ned_m_s)
+
+    @property
+    def home_enu_m(self) -> FloatArray | None:
+        """Home in the mission frame, ENU m (None until HOME_POSITION and the origin)."""
+        if self.frame is None or self.home_ned_m is None:
+            return None
+        return self.frame.pos_enu_from_ned(self.home_ned_m)
+
+    @property
+    def connected(self) -> bool:
+        """True once an autopilot heartbeat has been heard."""
+        return self.last_heartbeat_s is not None
+
+    def link_age_s(self, now_s: float) -> float:
+        """Seconds since the last autopilot heartbeat (inf if never heard)."""
+        return math.inf if self.last_heartbeat_s is None else now_s - self.last_heartbeat_s
+
+    def is_lost(self, now_s: float, timeout_s: float = DEFAULT_LINK_TIMEOUT_S) -> bool:
+        """No heartbeat for ``timeout_s`` (or never): the vehicle is gone for the coordinator."""
+        return self.link_age_s(now_s) > timeout_s
+
+    def position_age_s(self, now_s: float) -> float:
+        """Seconds since the last LOCAL_POSITION_NED (inf if never)."""
+        return math.inf if self.position_time_s is None else now_s - self.position_time_s
+
+    @property
+    def failsafe(self) -> bool:
+        """The autopilot reports a failsafe (system_status CRITICAL, EMERGENCY or
+        FLIGHT_TERMINATION)."""
+        return self.system_status in (
+            MAV_STATE_CRITICAL,
+            MAV_STATE_EMERGENCY,
+            MAV_STATE_FLIGHT_TERMINATION,
+        )
+
+    @property
+    def gps_ok(self) -> bool:
+        """SYS_STATUS says GPS present and healthy (MAVSDK's global_position_ok)."""
+        gps = MAV_SYS_STATUS_SENSOR_GPS
+        return bool(self.sensors_present & gps and self.sensors_health & gps)
+
+    @property
+    def armable(self) -> bool:
+        """SYS_STATUS PREARM_CHECK health bit (MAVSDK's is_armable)."""
+        return bool(self.sensors_health & MAV_SYS_STATUS_PREARM_CHECK)
+
+    @property
+    def in_air(self) -> bool:
+        """EXTENDED_SYS_STATE landed_state IN_AIR, TAKEOFF or LANDING."""
+        return self.landed_state in (LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING)
+
+    @property
+    def in_setpoint_mode(self) -> bool:
+        """The vehicle follows streamed setpoints (PX4 OFFBOARD / ArduPilot GUIDED)."""
+        return self.mode is self.strategy.setpoint_mode
+
+
+def _same_origin(a: Origin, b: Origin) -> bool:
+    # 1e-9 deg is ~0.1 mm; altitude to 1 mm
+    return (
+        abs(a.lat_deg - b.lat_deg) < 1e-9
+        and abs(a.lon_deg - b.lon_deg) < 1e-9
+        and abs(a.alt_m - b.alt_m) < 1e-3
+    )

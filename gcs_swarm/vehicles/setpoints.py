@@ -1,0 +1,130 @@
+"""Offboard setpoints: MAVSDK-like value types in the vehicle's NED frame, built from
+mission-frame ENU vectors through that vehicle's own `VehicleFrame`, and encoded as
+SET_POSITION_TARGET_LOCAL_NED / SET_ATTITUDE_TARGET.
+
+type_mask bits set = ignore (PX4 ``mavlink_receiver.cpp``): 0-2 x,y,z; 3-5 vx,vy,vz;
+6-8 afx..afz; 9 force; 10 yaw; 11 yaw_rate. The masks are MAVSDK's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
+
+from .frames import VehicleFrame
+
+MAV_FRAME_LOCAL_NED = 1
+MASK_VELOCITY_YAW = 0x09C7  # MAVSDK set_velocity_ned: vx,vy,vz + yaw
+MASK_VELOCITY = 0x0DC7  # velocity only (yaw and yaw rate ignored: PX4 keeps its heading)
+MASK_POSITION_VELOCITY_YAW = 0x09C0  # MAVSDK set_position_velocity_ned: pos + vel ff + yaw
+MASK_POSITION_VELOCITY = 0x0DC0
+MASK_POSITION_YAW = 0x09F8  # MAVSDK set_position_ned
+ATTITUDE_MASK_IGNORE_RATES = 0x07  # body roll/pitch/yaw rates ignored: attitude + thrust
+
+
+@dataclass(frozen=True)
+class VelocityNedYaw:
+    """Velocity in the vehicle's local NED frame, m/s; yaw rad (0 north, + cw), None = keep."""
+
+    north_m_s: float
+    east_m_s: float
+    down_m_s: float
+    yaw_rad: float | None = None
+
+
+@dataclass(frozen=True)
+class PositionVelocityNedYaw:
+    """Position target in the vehicle's local NED frame (m) with velocity feed-forward (m/s)."""
+
+    north_m: float
+    east_m: float
+    down_m: float
+    north_m_s: float
+    east_m_s: float
+    down_m_s: float
+    yaw_rad: float | None = None
+
+
+@dataclass(frozen=True)
+class AttitudeThrust:
+    """Attitude (quaternion w, x, y, z of body FRD w.r.t. the vehicle's NED) and collective
+    thrust 0..1 (along body -z)."""
+
+    quat_wxyz: tuple[float, float, float, float]
+    thrust: float
+
+
+Setpoint = VelocityNedYaw | PositionVelocityNedYaw | AttitudeThrust
+
+
+def velocity_setpoint(
+    frame: VehicleFrame, vel_enu_m_s: ArrayLike, yaw_enu_rad: float | None = None
+) -> VelocityNedYaw:
+    """A mission-frame ENU velocity (and optional mission-frame yaw) for one vehicle."""
+    n, e, d = frame.vec_ned_from_enu(vel_enu_m_s)
+    yaw = None if yaw_enu_rad is None else frame.yaw_ned_from_enu(yaw_enu_rad)
+    return VelocityNedYaw(float(n), float(e), float(d), yaw)
+
+
+def position_velocity_setpoint(
+    frame: VehicleFrame,
+    pos_enu_m: ArrayLike,
+    vel_ff_enu_m_s: ArrayLike,
+    yaw_enu_rad: float | None = None,
+) -> PositionVelocityNedYaw:
+    """A mission-frame position target with velocity feed-forward, in the vehicle's NED."""
+    pn, pe, pd = frame.pos_ned_from_enu(pos_enu_m)
+    vn, ve, vd = frame.vec_ned_from_enu(vel_ff_enu_m_s)
+    yaw = None if yaw_enu_rad is None else frame.yaw_ned_from_enu(yaw_enu_rad)
+    return PositionVelocityNedYaw(
+        float(pn), float(pe), float(pd), float(vn), float(ve), float(vd), yaw
+    )
+
+
+def encode_setpoint(
+    sp: Setpoint, target_system: int, target_component: int, time_boot_ms: int
+) -> MAVLinkMessage:
+    """The MAVLink message for a setpoint (``time_boot_ms``: the sender's ms since boot)."""
+    t_ms = int(time_boot_ms) & 0xFFFFFFFF
+    if isinstance(sp, AttitudeThrust):
+        return mavlink2.MAVLink_set_attitude_target_message(
+            t_ms,
+            target_system,
+            target_component,
+            ATTITUDE_MASK_IGNORE_RATES,
+            list(sp.quat_wxyz),
+            0.0,
+            0.0,
+            0.0,
+            float(np.clip(sp.thrust, 0.0, 1.0)),
+        )
+    yaw = 0.0 if sp.yaw_rad is None else sp.yaw_rad
+    if isinstance(sp, VelocityNedYaw):
+        mask = MASK_VELOCITY if sp.yaw_rad is None else MASK_VELOCITY_YAW
+        pos = (0.0, 0.0, 0.0)
+        vel = (sp.north_m_s, sp.east_m_s, sp.down_m_s)
+    else:
+        mask = MASK_POSITION_VELOCITY if sp.yaw_rad is None else MASK_POSITION_VELOCITY_YAW
+        pos = (sp.north_m, sp.east_m, sp.down_m)
+        vel = (sp.north_m_s, sp.east_m_s, sp.down_m_s)
+    if not all(math.isfinite(v) for v in (*pos, *vel, yaw)):
+        raise ValueError(f"non-finite setpoint {sp}")
+    return mavlink2.MAVLink_set_position_target_local_ned_message(
+        t_ms,
+        target_system,
+        target_component,
+        MAV_FRAME_LOCAL_NED,
+        mask,
+        *pos,
+        *vel,
+        0.0,
+        0.0,
+        0.0,
+        yaw,
+        0.0,
+    )
