@@ -1,0 +1,231 @@
+"""Vectorised 6-DOF rigid-body dynamics of N quadrotors (paper eq. 38-41, e3 = [0, 0, 1]).
+
+    p' = v
+    v' = -g e3 + (T R e3 + R F_drag_body) / m,   F_drag_body = -D R^T (v - wind)
+    R' = R skew(Omega)                           (quaternion: q' = q ⊗ (0, Omega) / 2)
+    I Omega' = -Omega x I Omega + tau - D_w Omega
+
+with (T, tau) = A @ t (allocation matrix of sim_bridge.flight.mixer), rotor thrusts t lagging
+their commands through a first-order motor model (discretised exactly for a command held over
+the step) and clipped to [0, rotor_thrust_max_n].
+
+Integrators (fixed step h = 1 / physics_rate_hz):
+
+- ``"semi_implicit"`` (default): symplectic Euler. v and Omega are advanced with the forces at
+  the start of the step, then p with the new v and q with the exact exponential map of the new
+  Omega (q <- q ⊗ exp(Omega h / 2)), then q is renormalised. First order, but it conserves
+  energy on average, is exact for rotation at a constant rate and costs one force evaluation
+  per step; ``tests/sim_bridge/flight/test_flight_integrator.py`` bounds its error against RK4.
+- ``"rk4"``: classical Runge-Kutta on (p, v, q, Omega), quaternion renormalised each step.
+
+Ground contact (plane z = ground_z_m, the vehicle's reference point = its centre of mass):
+a vehicle resting on the ground stays there (v = Omega = 0, level at its yaw) until its thrust's
+vertical component exceeds its weight; a vehicle reaching the plane from above is stopped on
+it (z = ground, v = Omega = 0, roll and pitch zeroed), so nothing falls through and nothing
+bounces.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+
+from sim_bridge.flight.dynamics import (
+    SensorNoise,
+    WindModel,
+    measure_state,
+    substeps_for,
+    validate_rates,
+)
+from sim_bridge.flight.mixer import allocation_matrix
+from sim_bridge.flight.params import GRAVITY_M_S2, VehicleParams, load_vehicle_params
+from sim_bridge.flight.rotation import (
+    clamp,
+    cross3,
+    quat_exp_rate,
+    quat_from_yaw,
+    quat_multiply,
+    quat_to_rotmat,
+    yaw_from_quat,
+)
+from sim_bridge.flight.types import BoolArray, FleetState, FloatArray
+
+Integrator = Literal["semi_implicit", "rk4"]
+
+
+class RigidBodyFleet:
+    """N rigid-body quadrotors (see the module docstring for the model and integrators).
+
+    spawn_enu_m: (N,3) initial positions [m ENU]; vehicles at or below ground_z_m start resting
+    on the ground. spawn_yaw_rad: (N,) initial ENU yaw [rad] (default 0 = facing east).
+    rng: generator for gusts and sensor noise (default: seeded with 0, deterministic).
+    """
+
+    def __init__(
+        self,
+        spawn_enu_m: FloatArray,
+        params: VehicleParams | None = None,
+        *,
+        physics_rate_hz: float = 250.0,
+        control_rate_hz: float | None = None,
+        ground_z_m: float = 0.0,
+        integrator: Integrator = "semi_implicit",
+        spawn_yaw_rad: FloatArray | None = None,
+        sensor_noise: SensorNoise | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        validate_rates(physics_rate_hz, control_rate_hz)
+        if integrator not in ("semi_implicit", "rk4"):
+            raise ValueError(f"integrator must be 'semi_implicit' or 'rk4', got {integrator!r}")
+        spawn = np.array(spawn_enu_m, dtype=float).reshape(-1, 3)
+        self.n = len(spawn)
+        self.params = params if params is not None else load_vehicle_params()
+        self.physics_rate_hz = float(physics_rate_hz)
+        self.ground_z_m = float(ground_z_m)
+        self.integrator: Integrator = integrator
+        self.sensor_noise = sensor_noise
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self.wind = WindModel(self.n, self._rng)
+
+        grounded = spawn[:, 2] <= self.ground_z_m
+        spawn[grounded, 2] = self.ground_z_m
+        self.state = FleetState.at_rest(spawn)
+        self.state.on_ground = grounded
+        if spawn_yaw_rad is not None:
+            self.state.quat_wxyz = quat_from_yaw(np.broadcast_to(spawn_yaw_rad, (self.n,)))
+        self.motors_enabled = np.ones(self.n, dtype=bool)
+
+        p = self.params
+        self._h = 1.0 / self.physics_rate_hz
+        self._motor_keep = math.exp(-self._h / p.motor_time_constant_s)
+        self._alloc_t = allocation_matrix(p).T.copy()
+        self._inertia = np.asarray(p.inertia_kg_m2)
+        self._drag = np.asarray(p.linear_drag_coeff_n_s_m)
+        self._ang_drag = np.asarray(p.angular_drag_coeff_n_m_s_rad)
+        self._inv_mass = 1.0 / p.mass_kg
+
+    # -- interface -------------------------------------------------------------------------
+
+    def step(self, rotor_thrust_cmd_n: FloatArray, dt_s: float) -> None:
+        """Advance by dt_s (whole physics steps) with (N,4) rotor thrust commands [N] held."""
+        cmd = np.asarray(rotor_thrust_cmd_n, dtype=float)
+        if cmd.shape != (self.n, 4):
+            raise ValueError(f"rotor_thrust_cmd_n must have shape ({self.n}, 4), got {cmd.shape}")
+        cmd = clamp(cmd, 0.0, self.params.rotor_thrust_max_n)
+        cmd = np.where(self.motors_enabled[:, None], cmd, 0.0)
+        for _ in range(substeps_for(dt_s, self.physics_rate_hz)):
+            self._substep(cmd)
+
+    def set_motors_enabled(self, mask: BoolArray) -> None:
+        """(N,) False stops those vehicles' rotors (their thrust decays with the motor lag)."""
+        self.motors_enabled = np.broadcast_to(np.asarray(mask, dtype=bool), (self.n,)).copy()
+
+    def set_wind(
+        self,
+        mean_enu_m_s: FloatArray,
+        gust_std_m_s: float = 0.0,
+        gust_time_constant_s: float = 2.0,
+    ) -> None:
+        """Constant wind (3,) or (N,3) [m/s ENU, where the air moves to] plus random gusts."""
+        self.wind.configure(mean_enu_m_s, gust_std_m_s, gust_time_constant_s)
+
+    def measured_state(self) -> FleetState:
+        """The state as sensors report it: true state plus ``sensor_noise`` (if configured)."""
+        if self.sensor_noise is None:
+            return self.state
+        return measure_state(self.state, self.sensor_noise, self._rng)
+
+    # -- model -----------------------------------------------------------------------------
+
+    def _derivatives(
+        self,
+        vel: FloatArray,
+        quat: FloatArray,
+        omega: FloatArray,
+        thrust_n: FloatArray,
+        torque_nm: FloatArray,
+        wind: FloatArray | None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """(acceleration [m/s^2 ENU], angular acceleration [rad/s^2 FLU]) at the given state."""
+        rot = quat_to_rotmat(quat)
+        v_air = vel if wind is None else vel - wind
+        v_air_body = np.einsum("nji,nj->ni", rot, v_air)
+        force_body = -self._drag * v_air_body
+        force_body[:, 2] += thrust_n
+        acc = np.einsum("nij,nj->ni", rot, force_body) * self._inv_mass
+        acc[:, 2] -= GRAVITY_M_S2
+        iw = omega * self._inertia
+        ang_acc = (torque_nm - cross3(omega, iw) - self._ang_drag * omega) / self._inertia
+        return acc, ang_acc
+
+    def _substep(self, cmd: FloatArray) -> None:
+        s = self.state
+        h = self._h
+        s.rotor_thrust_n = cmd + (s.rotor_thrust_n - cmd) * self._motor_keep
+        wrench = s.rotor_thrust_n @ self._alloc_t
+        thrust, torque = wrench[:, 0], wrench[:, 1:]
+        wind = self.wind.advance(h) if self.wind.active else None
+
+        if self.integrator == "semi_implicit":
+            acc, ang_acc = self._derivatives(
+                s.vel_enu_m_s, s.quat_wxyz, s.omega_body_rad_s, thrust, torque, wind
+            )
+            vel = s.vel_enu_m_s + acc * h
+            pos = s.pos_enu_m + vel * h
+            omega = s.omega_body_rad_s + ang_acc * h
+            quat = quat_multiply(s.quat_wxyz, quat_exp_rate(omega, h))
+        else:
+            pos, vel, quat, omega, acc = self._rk4(thrust, torque, wind)
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        self._apply_ground(pos, vel, quat, omega, acc)
+
+    def _rk4(
+        self, thrust: FloatArray, torque: FloatArray, wind: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        s = self.state
+        h = self._h
+        p0, v0, q0, w0 = s.pos_enu_m, s.vel_enu_m_s, s.quat_wxyz, s.omega_body_rad_s
+
+        def qdot(q: FloatArray, w: FloatArray) -> FloatArray:
+            return 0.5 * quat_multiply(q, np.concatenate((np.zeros((len(w), 1)), w), axis=1))
+
+        a1, b1 = self._derivatives(v0, q0, w0, thrust, torque, wind)
+        k1 = (v0, a1, qdot(q0, w0), b1)
+        v2, q2, w2 = v0 + 0.5 * h * a1, q0 + 0.5 * h * k1[2], w0 + 0.5 * h * b1
+        a2, b2 = self._derivatives(v2, q2, w2, thrust, torque, wind)
+        k2 = (v2, a2, qdot(q2, w2), b2)
+        v3, q3, w3 = v0 + 0.5 * h * a2, q0 + 0.5 * h * k2[2], w0 + 0.5 * h * b2
+        a3, b3 = self._derivatives(v3, q3, w3, thrust, torque, wind)
+        k3 = (v3, a3, qdot(q3, w3), b3)
+        v4, q4, w4 = v0 + h * a3, q0 + h * k3[2], w0 + h * b3
+        a4, b4 = self._derivatives(v4, q4, w4, thrust, torque, wind)
+        k4 = (v4, a4, qdot(q4, w4), b4)
+        out = [
+            x0 + (h / 6.0) * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+            for x0, d1, d2, d3, d4 in zip((p0, v0, q0, w0), k1, k2, k3, k4, strict=True)
+        ]
+        return out[0], out[1], out[2], out[3], a1
+
+    def _apply_ground(
+        self, pos: FloatArray, vel: FloatArray, quat: FloatArray, omega: FloatArray, acc: FloatArray
+    ) -> None:
+        s = self.state
+        g = self.ground_z_m
+        was_grounded = s.on_ground
+        # A resting vehicle lifts off only when thrust beats weight (acc > 0 upward).
+        stays = was_grounded & (acc[:, 2] <= 0.0)
+        touches = ~stays & (pos[:, 2] <= g)
+        held = stays | touches
+        if np.any(held):
+            # Touch-down levels the airframe at its yaw; resting ones keep their attitude.
+            level = quat_from_yaw(yaw_from_quat(quat))
+            quat = np.where(touches[:, None], level, np.where(stays[:, None], s.quat_wxyz, quat))
+            pos[held, 2] = g
+            vel[held] = 0.0
+            omega[held] = 0.0
+            # Resting vehicles do not slide.
+            pos[stays] = s.pos_enu_m[stays]
+        s.pos_enu_m, s.vel_enu_m_s, s.quat_wxyz, s.omega_body_rad_s = pos, vel, quat, omega
+        s.on_ground = held
