@@ -1,0 +1,63 @@
+"""Safety layer: speed clamp, geofence, minimum separation — closed-loop where it matters."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gcs_swarm.coordinator.safety import BoxFence, CylinderFence, SafetyLayer, separation_guard
+
+
+def test_head_on_vehicles_never_get_closer_than_the_stop_distance() -> None:
+    pos = np.array([[0.0, 0.0, 2.0], [4.0, 0.1, 2.0]])
+    target_vel = np.array([[2.0, 0.0, 0.0], [-2.0, 0.0, 0.0]])  # straight at each other
+    layer = SafetyLayer(max_speed_m_s=3.5, stop_distance_m=0.5, slow_distance_m=1.5)
+    dt, min_d = 0.02, np.inf
+    for _ in range(500):
+        vel, _ = layer.apply(pos, target_vel)
+        pos = pos + vel * dt
+        min_d = min(min_d, float(np.linalg.norm(pos[0] - pos[1])))
+    assert min_d >= 0.5 - 0.02
+    assert min_d < 0.7  # they do close in towards the stop distance
+
+
+def test_moving_apart_is_not_limited_and_approach_scales_linearly() -> None:
+    pos = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    apart = np.array([[-1.0, 0.3, 0.0], [1.0, 0.0, 0.0]])
+    out, limited = separation_guard(pos, apart, 0.5, 1.5)
+    assert np.array_equal(out, apart) and limited.size == 0
+    towards = np.array([[1.0, 0.3, 0.0], [0.0, 0.0, 0.0]])
+    out, limited = separation_guard(pos, towards, 0.5, 1.5)
+    assert out[0] == pytest.approx([0.5, 0.3, 0.0])  # d = 1.0 is halfway: half the approach
+    assert list(limited) == [0]
+
+
+def test_box_fence_brakes_at_the_wall_and_pushes_back_from_outside() -> None:
+    fence = BoxFence(np.array([0.0, 0.0, 0.0]), np.array([10.0, 10.0, 5.0]))
+    layer = SafetyLayer(max_speed_m_s=3.0, fence=fence)
+    pos = np.array([[8.0, 5.0, 2.0]])
+    for _ in range(1000):
+        vel, _ = layer.apply(pos, [[3.0, 0.0, 0.0]])
+        pos = pos + vel * 0.02
+    assert pos[0, 0] <= 10.0 and pos[0, 0] > 9.9
+    vel, report = layer.apply([[12.0, 5.0, 6.0]], [[1.0, 0.0, 0.0]])
+    assert vel[0, 0] < 0.0 and vel[0, 2] < 0.0 and list(report.fenced) == [0]
+    assert fence.clamp_position(np.array([12.0, -1.0, 2.0])) == pytest.approx([10.0, 0.0, 2.0])
+
+
+def test_cylinder_fence_limits_only_the_outward_radial_component() -> None:
+    fence = CylinderFence(np.array([0.0, 0.0]), 10.0, 0.0, 20.0)
+    vel = fence.limit_velocity(np.array([[9.5, 0.0, 5.0]]), np.array([[2.0, 1.0, 0.0]]), 1.0)
+    assert vel[0] == pytest.approx([0.5, 1.0, 0.0])  # tangential untouched
+    inward = fence.limit_velocity(np.array([[9.5, 0.0, 5.0]]), np.array([[-2.0, 0.0, 0.0]]), 1.0)
+    assert inward[0] == pytest.approx([-2.0, 0.0, 0.0])
+    assert fence.contains(fence.clamp_position(np.array([[30.0, 40.0, 25.0]])))[0]
+
+
+def test_every_command_is_clamped_to_u_max() -> None:
+    rng = np.random.default_rng(3)
+    layer = SafetyLayer(max_speed_m_s=3.5, fence=BoxFence(np.zeros(3), np.full(3, 50.0)))
+    pos = rng.uniform(-10, 60, size=(200, 3))
+    vel, report = layer.apply(pos, rng.normal(0, 10, size=(200, 3)))
+    assert np.linalg.norm(vel, axis=1).max() <= 3.5 + 1e-9
+    assert report.speed_clamped.size > 100
