@@ -7,7 +7,6 @@ polygon geometry, failures within the team and the mission time, connection URLs
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,9 +44,6 @@ from gcs_swarm.mission.yaml_lines import KeyPath, LineMap, dotted
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 # Cross-section coordinates (u, v) of each sweep axis: a right-handed cycle (domain.py).
 _CROSS_AXES = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
-_NET_URL = re.compile(r"^(udpin|udpout|tcpout)://(?P<host>\[[0-9A-Fa-f:.]+\]|[^:/\s\[\]]+):(?P<port>\d+)$")
-_SERIAL_URL = re.compile(r"^serial://(?P<device>[^\s]*[^\s:]):(?P<baud>\d+)$")
-_URL_FORMS = "udpin://host:port, udpout://host:port, tcpout://host:port or serial://device:baud"
 
 
 def num(value: float) -> str:
@@ -70,7 +66,7 @@ def build_mission(doc: MissionDoc, file: str, lines: LineMap) -> Mission:
     """Check the cross-field rules and build the frozen Mission (raises MissionError)."""
     where = _Where(file, lines)
     if doc.frame == "geodetic":
-        raise where.error(("frame",), "frame 'geodetic' is not supported yet (use 'local')")
+        raise where.error(("frame",), "'geodetic' is not supported yet (use 'local' ENU metres)")
     team = _build_team(doc.vehicles, doc.seed, where)
     control = _build_control(doc.control, team, where)
     task = _build_task(doc.task, team, control, where)
@@ -356,24 +352,18 @@ def _build_failures(doc: MissionDoc, team: VehicleTeam, where: _Where) -> tuple[
     return tuple(events)
 
 
-def connection_problem(url: str) -> str | None:
-    """Why ``url`` is not a MAVLink connection URL we can open, or None if it is fine."""
-    net = _NET_URL.match(url)
-    if net is not None:
-        port = int(net["port"])
-        return None if 1 <= port <= 65535 else f"port {port} is outside 1..65535"
-    serial = _SERIAL_URL.match(url)
-    if serial is not None:
-        return None if int(serial["baud"]) > 0 else "baud rate must be > 0"
-    return f"expected {_URL_FORMS}"
-
-
 def _check_connections(urls: Sequence[str], where: _Where) -> tuple[str, ...]:
+    if not urls:
+        return ()
+    # Imported here (only when needed): the link layer is the one authority on URL syntax.
+    from gcs_swarm.mavlink.url import parse_url
+
     seen: dict[str, int] = {}
     for index, url in enumerate(urls):
-        problem = connection_problem(url)
-        if problem is not None:
-            raise where.error(("connections", index), f"{url!r} is not a MAVLink URL: {problem}")
+        try:
+            parse_url(url)
+        except ValueError as exc:
+            raise where.error(("connections", index), str(exc)) from None
         if url in seen:
             raise where.error(("connections", index), f"{url!r} repeats connections[{seen[url]}]")
         seen[url] = index

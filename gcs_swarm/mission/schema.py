@@ -9,10 +9,12 @@ these models into the frozen domain objects. Key names are the ones users type; 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Annotated, Literal
 
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -21,11 +23,25 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+
+def _vector_of(length: int) -> Callable[[object], object]:
+    """A before-check that a list has exactly ``length`` entries (clearer than too_short)."""
+
+    def check(value: object) -> object:
+        if isinstance(value, list) and len(value) != length:
+            raise PydanticCustomError(
+                "vector_length", "wrong length", {"expected": length, "actual": len(value)}
+            )
+        return value
+
+    return check
+
+
 Number = float  # strict mode: accepts int and float, rejects bools and strings
 Positive = Annotated[float, Field(gt=0)]
-Vec2 = Annotated[list[Number], Field(min_length=2, max_length=2)]
-Vec3 = Annotated[list[Number], Field(min_length=3, max_length=3)]
-PositiveVec3 = Annotated[list[Positive], Field(min_length=3, max_length=3)]
+Vec2 = Annotated[list[Number], BeforeValidator(_vector_of(2))]
+Vec3 = Annotated[list[Number], BeforeValidator(_vector_of(3))]
+PositiveVec3 = Annotated[list[Positive], BeforeValidator(_vector_of(3))]
 
 
 class StrictModel(BaseModel):

@@ -93,17 +93,17 @@ def _message(kind: str, ctx: dict[str, Any], value: object, pydantic_msg: str) -
         return f"expected a finite number, got {describe(value)}"
     if kind == "literal_error":
         allowed = re.findall(r"'([^']*)'", str(ctx.get("expected", "")))
-        text = f"{describe(value)} is not one of {', '.join(allowed)}"
+        shown = repr(value) if isinstance(value, str) else describe(value)
+        text = f"{shown} is not one of {', '.join(allowed)}"
         suggestion = did_you_mean(value, allowed) if isinstance(value, str) else None
         return f"{text} (did you mean {suggestion!r}?)" if suggestion else text
+    if kind == "vector_length":
+        names = {2: " [u, v]", 3: " [x, y, z]"}.get(int(ctx["expected"]), "")
+        return f"expected {ctx['expected']} numbers{names}, got {ctx['actual']}"
     if kind in {"too_short", "too_long"}:
-        low, high = ctx.get("min_length"), ctx.get("max_length")
-        actual = ctx.get("actual_length")
-        if low is not None and low == high:
-            names = {2: " [u, v]", 3: " [x, y, z]"}.get(int(low), "")
-            return f"expected {low} numbers{names}, got {actual}"
-        bound = f"at least {low}" if kind == "too_short" else f"at most {high}"
-        return f"expected {bound} items, got {actual}"
+        bound = ctx.get("min_length") if kind == "too_short" else ctx.get("max_length")
+        side = "at least" if kind == "too_short" else "at most"
+        return f"expected {side} {bound} items, got {ctx.get('actual_length')}"
     if kind == "positions_form":
         return f"{pydantic_msg}, got {describe(value)}"
     return pydantic_msg  # anything unforeseen still reads as pydantic's own sentence

@@ -133,6 +133,9 @@ def _syntax_error(file: str, exc: yaml.YAMLError) -> MissionError:
     line = mark.line + 1 if mark is not None else None
     problem = getattr(exc, "problem", None) or str(exc)
     context = getattr(exc, "context", None)
+    context_mark = getattr(exc, "context_mark", None)
+    if context and context_mark is not None and context_mark.line + 1 != line:
+        context = f"{context} started on line {context_mark.line + 1}"
     detail = f"{problem} ({context})" if context else str(problem)
     return MissionError(file, line, "", f"YAML syntax error: {detail}")
 

@@ -1,0 +1,15 @@
+# expect: task.barrier.polygon: invalid polygon: region vertices are not coplanar: vertex e3 is 1 m off the plane of e1, e2, e4 (tolerance 1e-06 m)
+name: bad
+duration: 30
+vehicles:
+  count: 3
+  initial_positions: [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+  max_speed: 2.6
+  sensing_range: 2.0
+  comm_range: 8.0
+control:
+  law: bounded
+  gains: [2.5, 0.5, 0.5]
+task:
+  barrier:
+    polygon: [[20, 0, 0], [20, 10, 0], [21, 10, 10], [20, 0, 10]]  # <-

@@ -1,0 +1,19 @@
+# expect: task.sweep.volume: the volume needs at least one box or extrude
+name: bad
+duration: 30
+vehicles:
+  count: 3
+  initial_positions: [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+  max_speed: 2.6
+  sensing_range: 2.0
+  comm_range: 8.0
+control:
+  law: bounded
+  gains: [2.5, 0.5, 0.5]
+task:
+  sweep:
+    volume: []  # <-
+    axis: x
+    speed: 1.5
+    start: 10
+    end: 60

@@ -1,0 +1,21 @@
+# expect: task.sweep.end: 70.0 lies outside the volume's extent 10.0..60.0 along x
+name: bad
+duration: 30
+vehicles:
+  count: 3
+  initial_positions: [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+  max_speed: 2.6
+  sensing_range: 2.0
+  comm_range: 8.0
+control:
+  law: bounded
+  gains: [2.5, 0.5, 0.5]
+task:
+  sweep:
+    volume:
+      - box: {min: [10, 0, 0], max: [60, 10, 5]}
+      - box: {min: [10, 0, 5], max: [60, 2.5, 10]}
+    axis: x
+    speed: 1.5
+    start: 10
+    end: 70  # <-

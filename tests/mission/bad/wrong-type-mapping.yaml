@@ -1,0 +1,13 @@
+# expect: control: expected a mapping of keys, got 'bounded' (text)
+name: bad
+duration: 30
+vehicles:
+  count: 3
+  initial_positions: [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+  max_speed: 2.6
+  sensing_range: 2.0
+  comm_range: 8.0
+control: bounded  # <-
+task:
+  barrier:
+    polygon: [[20, 0, 0], [20, 10, 0], [20, 10, 10], [20, 0, 10]]
