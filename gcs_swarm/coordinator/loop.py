@@ -1,0 +1,131 @@
+"""The control tick: live vehicles' positions -> cells and centroids over F(t) -> control law
+-> safety layer -> one mission-frame command per vehicle (pure; no I/O, no clock).
+
+Vehicles come in as a mapping system id -> mission-frame ENU position. Only the vehicles the
+caller passes take part in the partition, so a vehicle dropped by the phase machine (lost,
+failsafe, landed, out of offboard, critical battery) is gone from the very next tick and its
+neighbours' cells grow at once (the paper's case 5); passing it again re-integrates it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs_swarm.coverage.motion import RegionMotion
+from gcs_swarm.coverage.task_motion import motion_for
+from gcs_swarm.geometry.region import PlanarRegion
+from gcs_swarm.geometry.voronoi import Partition, partition_swarm
+from gcs_swarm.mission.domain import Mission, SetpointForm
+from gcs_swarm.sim.kinematic import control_input
+
+from .safety import BoxFence, SafetyLayer, SafetyReport
+
+FloatArray = NDArray[np.float64]
+PartitionFn = Callable[[PlanarRegion, FloatArray], Partition]
+
+FENCE_MARGIN_M = 10.0
+#: In the position form, how far ahead of the vehicle the target may be (m per m/s of u_max):
+#: a carrot, so a far centroid does not make the autopilot sprint past u_max.
+POSITION_LOOKAHEAD_S = 1.0
+
+
+def _fast_partition(region: PlanarRegion, pos_m: FloatArray) -> Partition:
+    return partition_swarm(region, pos_m, want_cells=False)
+
+
+@dataclass(frozen=True)
+class TickCommand:
+    """The commands of one tick, rows in ``sys_ids`` order (mission frame, ENU).
+
+    ``vel_m_s``: the safe velocity command (velocity form, and the feed-forward of the
+    position form); ``target_m``: the position target (position form only, else None);
+    ``centroid_m``: C_Vi over F(t).
+    """
+
+    t_s: float
+    sys_ids: tuple[int, ...]
+    pos_m: FloatArray
+    centroid_m: FloatArray
+    vel_m_s: FloatArray
+    target_m: FloatArray | None
+    safety: SafetyReport
+
+    def cvt_error_m(self) -> float:
+        """Mean |C_Vi - p_i| over the vehicles of this tick, m."""
+        if not self.sys_ids:
+            return 0.0
+        return float(np.linalg.norm(self.centroid_m - self.pos_m, axis=1).mean())
+
+
+def mission_fence(mission: Mission, motion: RegionMotion, margin_m: float = FENCE_MARGIN_M,
+                  samples: int = 50) -> BoxFence:
+    """A box around everything the mission should visit: F(t) over the task (sampled), the
+    field, and the start positions, grown by ``margin_m``."""
+    end = motion.end_s if motion.end_s is not None else mission.duration_s
+    times = np.linspace(0.0, max(float(end), 0.0), samples)
+    pts = [motion.region_at(float(t)).vertices_m for t in times]
+    pts.append(np.asarray(mission.vehicles.initial_positions_m, dtype=float))
+    field = getattr(mission.task, "field_m", None)
+    if field is not None:
+        pts.append(np.asarray(field, dtype=float))
+    allpts = np.vstack(pts)
+    return BoxFence(allpts.min(axis=0) - margin_m, allpts.max(axis=0) + margin_m)
+
+
+class ControlLoop:
+    """Runs the coverage control of one mission, one tick at a time."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        *,
+        motion: RegionMotion | None = None,
+        safety: SafetyLayer | None = None,
+        partition: PartitionFn = _fast_partition,
+        form: SetpointForm | None = None,
+    ) -> None:
+        self.mission = mission
+        self.motion = motion if motion is not None else motion_for(mission.task)
+        d_c = mission.control.repulsion_distance_m
+        self.safety = safety if safety is not None else SafetyLayer(
+            max_speed_m_s=mission.vehicles.max_speed_m_s,
+            fence=mission_fence(mission, self.motion),
+            stop_distance_m=d_c,
+            slow_distance_m=max(3.0 * d_c, d_c + 1.0),
+        )
+        self.form: SetpointForm = form if form is not None else mission.control.setpoint
+        if self.form == "attitude":
+            raise NotImplementedError(
+                "the attitude setpoint form (section 8 tracking law) is not implemented yet"
+            )
+        self._partition = partition
+
+    def tick(self, t_s: float, pos_m_by_id: Mapping[int, FloatArray]) -> TickCommand:
+        """Commands for the given vehicles at task time ``t_s`` (F(t) = region_at(t_s))."""
+        ids = tuple(sorted(pos_m_by_id))
+        if not ids:
+            empty = np.empty((0, 3))
+            none = np.empty(0, dtype=np.int64)
+            return TickCommand(t_s, ids, empty, empty, empty, None,
+                               SafetyReport(none, none, none))
+        pos = np.array([pos_m_by_id[i] for i in ids], dtype=float).reshape(-1, 3)
+        region = self.motion.region_at(t_s)
+        part = self._partition(region, pos)
+        centroid = np.asarray(part.centroid_world_m, dtype=float)
+        ctl = self.mission.control
+        if self.form == "position":
+            ff = self.motion.velocity_of(t_s, centroid)
+            vel, report = self.safety.apply(pos, ff)
+            step = centroid - pos
+            reach = self.mission.vehicles.max_speed_m_s * POSITION_LOOKAHEAD_S
+            dist = np.linalg.norm(step, axis=1, keepdims=True)
+            step = step * np.minimum(1.0, reach / np.maximum(dist, 1e-12))
+            target = self.safety.clamp_position(pos + step)
+            return TickCommand(t_s, ids, pos, centroid, vel, target, report)
+        u = control_input(ctl, centroid, pos, self.mission.vehicles.comm_range_m)
+        vel, report = self.safety.apply(pos, u)
+        return TickCommand(t_s, ids, pos, centroid, vel, None, report)
