@@ -165,4 +165,7 @@ async def test_speed_scales_sim_time_against_wall_time() -> None:
         await sim.wait_sim_time(4.0, 10.0)
         wall = time.monotonic() - t0
         assert 0.15 < wall < 0.6  # 4 s of sim at 20x = 0.2 s wall (loose for a busy machine)
-        assert sim.world.steps == pytest.approx(1000, abs=3)  # type: ignore[union-attr]
+        world = sim.world
+        assert world is not None
+        # sim time is advanced by physics steps only
+        assert sim.clock.now_s == pytest.approx(world.steps * world.dt_s, abs=1e-9)
