@@ -81,6 +81,16 @@ class Command:
         return self.result is not None
 
     @property
+    def failed(self) -> bool:
+        """True once the command finished with anything but ACCEPTED."""
+        return self.result is not None and self.result is not CommandResult.ACCEPTED
+
+    @property
+    def result_name(self) -> str:
+        """The result in lower case ("accepted", "timeout", ...; "pending" while pending)."""
+        return "pending" if self.result is None else self.result.name.lower()
+
+    @property
     def key(self) -> tuple[int, int, int]:
         """(target system, target component, command id): what an ACK is matched on."""
         return self.target_system, self.target_component, self.command

@@ -1,0 +1,132 @@
+"""One coordinator run, sans-IO: fleet + phase machine + control tick + setpoint encoding.
+
+``handle(msg, now_s, source)`` for every decoded packet in; ``tick(now_s)`` at the control
+rate returns every (target system id, message) to send: command (re)tries, parameter reads,
+and one setpoint per streamed vehicle. The asyncio app (`gcs_swarm.fly`) only moves bytes
+and owns the clock.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs_swarm.mavlink.dialect import MAVLinkMessage
+from gcs_swarm.mission.domain import Mission
+from gcs_swarm.vehicles.fleet import Fleet, Outgoing
+from gcs_swarm.vehicles.setpoints import (
+    Setpoint,
+    encode_setpoint,
+    position_velocity_setpoint,
+    velocity_setpoint,
+)
+
+from .loop import ControlLoop, TickCommand
+from .phases import MissionPhases, Phase, PhaseConfig
+
+FloatArray = NDArray[np.float64]
+GCS_SYSTEM_ID = 245  # MAVSDK's own GCS id: PX4 and MAVSDK-based tools accept it
+GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
+
+
+@dataclass
+class LogRow:
+    """One trajectory row (mission frame): task time, system id, position m, velocity m/s."""
+
+    t_s: float
+    sys_id: int
+    pos_m: FloatArray
+    vel_m_s: FloatArray
+
+
+@dataclass
+class SessionStats:
+    """Counters the app reports."""
+
+    ticks: int = 0
+    setpoints: int = 0
+    last_command: TickCommand | None = None
+    rows: list[LogRow] = field(default_factory=list)
+
+
+class CoordinatorSession:
+    """Flies one mission over a fleet of MAVLink vehicles (see module docstring)."""
+
+    def __init__(self, mission: Mission, *, config: PhaseConfig | None = None,
+                 own_system: int = GCS_SYSTEM_ID, own_component: int = GCS_COMPONENT_ID,
+                 expected_ids: list[int] | None = None, start_s: float = 0.0) -> None:
+        self.mission = mission
+        self.fleet = Fleet(own_system, own_component, mission.origin, expected_ids=expected_ids)
+        self.phases = MissionPhases(mission, self.fleet, config, start_s=start_s)
+        self.loop = ControlLoop(mission)
+        self.stats = SessionStats()
+        self._hold_m: dict[int, FloatArray] = {}
+
+    def handle(self, msg: MAVLinkMessage, now_s: float, source: Hashable = None) -> None:
+        """One decoded message from any link."""
+        self.fleet.handle(msg, now_s, source)
+
+    def tick(self, now_s: float) -> list[Outgoing]:
+        """Advance phases, compute the control, and return everything to send now."""
+        phases = self.phases
+        phases.step(now_s)
+        stream = phases.stream_ids()
+        if stream:
+            self._stream(now_s, stream)
+        self.stats.ticks += 1
+        return self.fleet.take_outbox()
+
+    def stop(self, now_s: float, reason: str) -> None:
+        """Operator stop: the phase machine runs the end action, then ABORTED."""
+        self.phases.stop(now_s, reason)
+
+    @property
+    def finished(self) -> bool:
+        """The mission is DONE or ABORTED."""
+        return self.phases.finished
+
+    def _stream(self, now_s: float, stream: list[int]) -> None:
+        phases, fleet = self.phases, self.fleet
+        t_task = phases.task_time_s(now_s)
+        members = phases.partition_ids()
+        commands: dict[int, tuple[FloatArray, FloatArray | None]] = {}
+        if members:
+            pos = {i: fleet.vehicles[i].pos_enu_m for i in members}
+            cmd = self.loop.tick(t_task, {i: p for i, p in pos.items() if p is not None})
+            self.stats.last_command = cmd
+            phases.note_cvt_error(cmd.cvt_error_m())
+            for row, sid in enumerate(cmd.sys_ids):
+                target = None if cmd.target_m is None else cmd.target_m[row]
+                commands[sid] = (cmd.vel_m_s[row], target)
+                self._hold_m.pop(sid, None)
+            if phases.phase is Phase.RUN:
+                for row, sid in enumerate(cmd.sys_ids):
+                    vel = fleet.vehicles[sid].vel_enu_m_s
+                    self.stats.rows.append(LogRow(
+                        t_task, sid, cmd.pos_m[row].copy(),
+                        np.zeros(3) if vel is None else vel))
+        boot_ms = int(now_s * 1000.0)
+        for sid in stream:
+            v = fleet.vehicles[sid]
+            if v.frame is None:
+                continue
+            if sid in commands:
+                vel, target = commands[sid]
+            else:
+                # hold where it is: keeps the offboard signal alive without moving it
+                hold = self._hold_m.get(sid)
+                if hold is None and v.pos_enu_m is not None:
+                    hold = self._hold_m[sid] = v.pos_enu_m
+                if hold is None:
+                    continue
+                vel, target = np.zeros(3), hold
+            sp: Setpoint
+            if target is None:
+                sp = velocity_setpoint(v.frame, vel)
+            else:
+                sp = position_velocity_setpoint(v.frame, target, vel)
+            fleet.send(sid, encode_setpoint(sp, sid, v.component_id, boot_ms))
+            self.stats.setpoints += 1
