@@ -335,8 +335,13 @@ class FlightController:
     def _rate_control(self, omega: FloatArray, rate_sp: FloatArray, dt_s: float) -> FloatArray:
         g = self.gains
         err = rate_sp - omega
-        self._rate_int = clamp(
+        rate_int = clamp(
             self._rate_int + g.rate_i * err * dt_s, -g.rate_int_max_rad_s2, g.rate_int_max_rad_s2
+        )
+        # Freeze the axes the mixer could not deliver last time (anti-windup, as PX4).
+        limited = self.mixer.limited
+        self._rate_int = rate_int if limited.shape != rate_int.shape else np.where(
+            limited, self._rate_int, rate_int
         )
         ang_acc = g.rate_p * err + self._rate_int
         iw = omega * self._inertia

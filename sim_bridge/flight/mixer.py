@@ -21,7 +21,7 @@ import numpy as np
 
 from sim_bridge.flight.params import VehicleParams
 from sim_bridge.flight.rotation import clamp
-from sim_bridge.flight.types import FloatArray
+from sim_bridge.flight.types import BoolArray, FloatArray
 
 # Unit rotor positions (x, y) in body FLU (scaled by arm_length / sqrt(2)) and spin signs.
 ROTOR_XY_UNIT = np.array([[1.0, -1.0], [-1.0, 1.0], [1.0, 1.0], [-1.0, -1.0]])
@@ -50,6 +50,9 @@ class XMixer:
         self._cols_rp = inv[:, 1:3].T.copy()  # (2,4)
         self._col_yaw = inv[:, 3].copy()
         self.rotor_max_n = params.rotor_thrust_max_n
+        # Which body axes the last mix() could not deliver in full (roll, pitch, yaw), (N,3):
+        # the rate controller stops integrating on them (PX4's saturation-based anti-windup).
+        self.limited: BoolArray = np.zeros((0, 3), dtype=bool)
 
     def mix(self, thrust_n: FloatArray, torque_body_nm: FloatArray) -> FloatArray:
         """(N,4) rotor thrusts [N] in [0, rotor_thrust_max_n] for collective thrust (N,) [N] and
@@ -77,6 +80,8 @@ class XMixer:
             k_each = np.where(y != 0.0, room / np.abs(y), np.inf)
         k = clamp(k_each.min(axis=1), 0.0, 1.0)
         u = u + k[:, None] * y
+        rp_limited = scale < 1.0
+        self.limited = np.stack((rp_limited, rp_limited, k < 1.0), axis=1)
         return clamp(u, 0.0, hi)
 
     def wrench(self, rotor_thrust_n: FloatArray) -> tuple[FloatArray, FloatArray]:
