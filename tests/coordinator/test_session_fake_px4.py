@@ -1,0 +1,133 @@
+"""A whole mission through the sans-IO session against in-memory fake PX4s (virtual time)."""
+
+from __future__ import annotations
+
+import numpy as np
+from fake_px4 import FakePx4, spawn_origin
+
+from gcs_swarm.coordinator.phases import Phase, PhaseConfig
+from gcs_swarm.coordinator.session import CoordinatorSession
+from gcs_swarm.mavlink import FrameParser, Packer
+from gcs_swarm.mission.domain import (
+    BarrierTask,
+    ControlConfig,
+    Mission,
+    Origin,
+    VehicleTeam,
+    frozen_array,
+)
+
+ORIGIN = Origin(47.397742, 8.545594, 488.0)
+WALL = frozen_array([[0, 0, 2], [12, 0, 2], [12, 12, 2], [0, 12, 2]])  # horizontal, z = 2
+
+
+def _mission(n: int, end_action: str = "land") -> tuple[Mission, list[list[float]]]:
+    start = [[1.0 + 3.0 * i, -2.0, 0.0] for i in range(n)]
+    mission = Mission(
+        name="fake", source="fake.yaml", frame="local",
+        vehicles=VehicleTeam(n, frozen_array(start), 3.0, 5.0, 50.0),
+        control=ControlConfig(law="repulsive", gain_diag=(1.5, 1.5, 1.5),
+                              repulsion_gain_diag=(1.0, 1.0, 1.0), repulsion_distance_m=0.5),
+        task=BarrierTask(WALL), duration_s=20.0, origin=ORIGIN, end_action=end_action,
+    )
+    return mission, start
+
+
+def _run(session: CoordinatorSession, vehicles: list[FakePx4], t_end: float,
+         on_tick=None, dt: float = 0.05) -> float:
+    packer = Packer(245, 190)
+    parser = FrameParser()
+    by_id = {v.sys_id: v for v in vehicles}
+    t = 0.0
+    while t < t_end and not session.finished:
+        for v in vehicles:
+            for raw in v.step(t, dt):
+                for frame in parser.feed_datagram(raw):
+                    session.handle(frame.msg, t, source=("udp", v.sys_id))
+        for sid, msg in session.tick(t):
+            raw = packer.pack(msg)
+            for reply in by_id[sid].receive(raw, t):
+                for frame in parser.feed_datagram(reply):
+                    session.handle(frame.msg, t, source=("udp", sid))
+        if on_tick is not None:
+            on_tick(t)
+        t = round(t + dt, 6)
+    return t
+
+
+def test_full_mission_connect_to_land_with_offboard_order_and_separation() -> None:
+    mission, start = _mission(3)
+    vehicles = [FakePx4(i + 1, spawn_origin(ORIGIN, p)) for i, p in enumerate(start)]
+    session = CoordinatorSession(mission, config=PhaseConfig(connect_timeout_s=5.0))
+    seps = []
+
+    def watch(t: float) -> None:
+        if session.phases.phase in (Phase.JOIN, Phase.RUN):
+            p = np.array([v.enu_in(ORIGIN) for v in vehicles])
+            d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(3) * 1e9
+            seps.append(d.min())
+
+    t = _run(session, vehicles, 200.0, watch)
+    phases = session.phases
+    texts = [e.text for e in phases.events]
+    assert phases.phase is Phase.DONE and phases.exit_code == 0, texts
+    seen = [e.text.removeprefix("phase ") for e in phases.events if e.text.startswith("phase")]
+    assert seen == ["preflight", "arm", "takeoff", "offboard", "join", "run", "end", "done"]
+    assert any("COM_OF_LOSS_T=1" in s for s in texts)
+    # PX4's order: every vehicle got setpoints before the OFFBOARD DO_SET_MODE
+    for v in vehicles:
+        kinds = [m.get_type() if m.get_type() != "COMMAND_LONG" else f"CMD{m.command}:{m.param2:g}"
+                 for m in v.received]
+        first_offboard = kinds.index("CMD176:6")
+        assert "SET_POSITION_TARGET_LOCAL_NED" in kinds[:first_offboard]
+        assert not v.armed and v.pos_ned[2] == 0.0  # landed and auto-disarmed
+    assert min(seps) >= 0.5
+    # during RUN the vehicles sat on their centroids of the 12 x 12 m square at z = 2
+    rows = session.stats.rows
+    last = {r.sys_id: r.pos_m for r in rows if r.t_s > 15.0}
+    assert all(abs(p[2] - 2.0) < 0.1 for p in last.values())
+    assert session.stats.last_command.cvt_error_m() < 0.1
+    assert t < 200.0
+
+
+def test_vehicle_that_refuses_to_arm_is_dropped_and_quorum_decides() -> None:
+    mission, start = _mission(3)
+    vehicles = [FakePx4(i + 1, spawn_origin(ORIGIN, p), refuse_arm=(i == 1))
+                for i, p in enumerate(start)]
+    session = CoordinatorSession(mission, config=PhaseConfig(quorum=2, connect_timeout_s=5.0))
+    _run(session, vehicles, 200.0)
+    assert session.phases.phase is Phase.DONE
+    assert any("vehicle 2 dropped: refused to arm (temporarily_rejected)" in e.text
+               for e in session.phases.events)
+    strict = CoordinatorSession(mission, config=PhaseConfig(connect_timeout_s=5.0))
+    vehicles = [FakePx4(i + 1, spawn_origin(ORIGIN, p), refuse_arm=(i == 1))
+                for i, p in enumerate(start)]
+    _run(strict, vehicles, 200.0)
+    assert strict.phases.exit_code == 1
+    assert all(not v.armed for v in vehicles)  # nobody left armed on the ground
+
+
+def test_lost_vehicle_is_dropped_and_neighbours_repartition_within_a_second() -> None:
+    mission, start = _mission(3)
+    mission = Mission(**{**mission.__dict__, "duration_s": 30.0})
+    vehicles = [FakePx4(i + 1, spawn_origin(ORIGIN, p)) for i, p in enumerate(start)]
+    session = CoordinatorSession(mission, config=PhaseConfig(connect_timeout_s=5.0))
+    marks: dict[str, float] = {}
+
+    def kill_and_watch(t: float) -> None:
+        ph = session.phases
+        if ph.phase is Phase.RUN and ph.task_time_s(t) > 5.0 and vehicles[2].alive:
+            vehicles[2].alive = False
+            marks["killed"] = t
+        if "killed" in marks and "dropped" not in marks and 3 in ph.lost_ids:
+            marks["dropped"] = t
+        cmd = session.stats.last_command
+        if "dropped" in marks and "repartitioned" not in marks and cmd is not None \
+                and cmd.sys_ids == (1, 2):
+            marks["repartitioned"] = t
+
+    _run(session, vehicles, 300.0, kill_and_watch)
+    assert session.phases.phase is Phase.DONE and session.phases.lost_ids == [3]
+    # 3 s after the last 1 Hz heartbeat, which came up to 1 s before the kill
+    assert 2.0 <= marks["dropped"] - marks["killed"] <= 3.1
+    assert marks["repartitioned"] - marks["dropped"] <= 1.0
