@@ -104,8 +104,11 @@ InitialPositions = Annotated[
 ]
 
 
+MAX_VEHICLES = 100_000  # far beyond MAVLink's 255 system ids; stops a typo allocating GBs
+
+
 class VehiclesDoc(StrictModel):
-    count: Annotated[int, Field(ge=1)]
+    count: Annotated[int, Field(ge=1, le=MAX_VEHICLES)]
     initial_positions: InitialPositions
     max_speed: Positive
     sensing_range: Positive
