@@ -146,6 +146,7 @@ async def _raw_fly(
 ) -> None:
     """Arm, take off, offboard to goal (within 0.5 m), land, see the auto-disarm."""
     i = sys_id - 1
+    client.send(sys_id, client.mav.heartbeat_encode(6, 8, 0, 0, 4, 3))  # so it answers us
     await _until(
         lambda: (
             (sys_id, "HOME_POSITION") in client.last
@@ -334,15 +335,19 @@ async def _scripted_takeoff(speed: float, sim_end_s: float) -> tuple[np.ndarray,
         finally:
             client.close()
     data = np.array(samples)
-    lift = data[np.argmax(data[:, 1] > 0.05), 0]  # align on lift-off (command arrival jitter)
-    return np.column_stack([data[:, 0] - lift, data[:, 1]]), wall_s
+    # align on the (interpolated) moment the climb passes 0.5 m: the command's arrival time in
+    # sim time depends on wall-clock latency x speed, the physics after it must not
+    k = int(np.argmax(data[:, 1] > 0.5))
+    (t0, z0), (t1, z1) = data[k - 1], data[k]
+    lift_s = t0 + (0.5 - z0) * (t1 - t0) / (z1 - z0)
+    return np.column_stack([data[:, 0] - lift_s, data[:, 1]]), wall_s
 
 
 def test_speed_10_gives_the_speed_1_trajectory_in_a_tenth_of_the_time() -> None:
     async def main() -> None:
         slow, wall_1 = await _scripted_takeoff(1.0, 6.0)
         fast, wall_10 = await _scripted_takeoff(10.0, 6.0)
-        t = np.linspace(0.2, min(slow[-1, 0], fast[-1, 0]) - 0.1, 30)
+        t = np.linspace(-0.2, min(slow[-1, 0], fast[-1, 0]) - 0.1, 40)
         z_slow = np.interp(t, slow[:, 0], slow[:, 1])
         z_fast = np.interp(t, fast[:, 0], fast[:, 1])
         assert z_slow.max() > 2.0  # it really climbed
@@ -368,6 +373,8 @@ def test_kill_and_link_loss_injection() -> None:
                     await asyncio.sleep(0.1)
                 assert await _command_acked(client, 2, 22) == 0
                 heartbeat_times: list[float] = []
+                z_at_kill: list[float] = []
+                vz_after_kill: list[float] = []
                 seen = 0
 
                 def log_heartbeats() -> bool:
@@ -376,14 +383,20 @@ def test_kill_and_link_loss_injection() -> None:
                         if f.sys_id == 2 and f.msg_id == 0:
                             heartbeat_times.append(sim.clock.now_s)
                     seen = len(client.frames)
+                    if sim.clock.now_s < 5.0:
+                        z_at_kill[:] = [float(sim.state.pos_enu_m[1, 2])]
+                    else:
+                        vz_after_kill.append(float(sim.state.vel_enu_m_s[1, 2]))
                     return sim.clock.now_s > 8.0
 
                 await sim.wait_until(log_heartbeats, 30)
                 assert heartbeat_times and 4.0 <= max(heartbeat_times) <= 5.3
                 world = sim.world
                 assert world is not None
-                assert world.link_stats[1].tx_dropped > 0
-                assert sim.state.vel_enu_m_s[1, 2] < -1.0 or sim.state.on_ground[1]
+                # it was flying when killed, then fell (free fall from >= 1 m: |vz| > 3 m/s)
+                assert z_at_kill[0] > 1.0
+                assert min(vz_after_kill) < -3.0
+                assert sim.state.pos_enu_m[1, 2] < 0.1
                 # vehicle 1 (30 % loss): count what reached the wire vs what was dropped
                 stats = world.link_stats[0]
                 fraction = stats.tx_dropped / (stats.tx_dropped + stats.tx_sent)
