@@ -221,7 +221,9 @@ class Autopilot:
         """One received message; returns the replies to send now (see CommandHandler)."""
         if self.killed or self.shut_down:
             return []
-        return self.commands.handle(msg, now_s)
+        replies = self.commands.handle(msg, now_s)
+        self._refresh_status(now_s)  # a mode / arming change shows in the very next message
+        return replies
 
     def note_gcs_heartbeat(self, now_s: float) -> None:
         self._gcs_last_s = now_s
