@@ -17,6 +17,8 @@ on the ground as in the rigid-body backend (minus the gear springs' ~2 mm compre
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
 import functools
 import math
 import os
@@ -38,6 +40,7 @@ LBF_TO_N = 4.4482216152605
 FT_TO_M = 0.3048
 SLUG_TO_KG = 14.59390293720636
 SLUG_FT2_TO_KG_M2 = 1.3558179483314004
+PENETRATION_LIMIT_M = 0.03  # deeper gear compression than any normal landing
 ESC_INPUTS = ("fcs/cmdFR_ext_nd", "fcs/cmdAL_ext_nd", "fcs/cmdFL_ext_nd", "fcs/cmdAR_ext_nd")
 ORIGIN_LAT_DEG = 47.397742  # PX4 SITL's default home (Zurich)
 ORIGIN_LON_DEG = 8.545594
@@ -46,6 +49,9 @@ WGS84_E2 = 6.69437999014e-3
 # NED <-> ENU (world) and FRD <-> FLU (body) axis swaps, each its own inverse.
 NED_TO_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
+
+
+_LIBC = ctypes.CDLL(ctypes.util.find_library("c"))
 
 
 @contextlib.contextmanager
@@ -60,6 +66,9 @@ def _quiet_stdio() -> Iterator[None]:
         os.dup2(devnull, 2)
         yield
     finally:
+        # JSBSim writes through C stdio, buffered when stdout is not a terminal: flush it
+        # while it still points at /dev/null.
+        _LIBC.fflush(None)
         os.dup2(saved[0], 1)
         os.dup2(saved[1], 2)
         for fd in (*saved, devnull):
@@ -107,9 +116,11 @@ def calibrate(physics_rate_hz: float) -> tuple[VehicleParams, FloatArray, FloatA
     fdm["ic/long-gc-deg"] = ORIGIN_LON_DEG
     fdm["ic/terrain-elevation-ft"] = 0.0
     fdm["ic/h-agl-ft"] = 5.0
-    fdm.run_ic()
-    fdm["propulsion/set-running"] = -1
-    fdm["forces/hold-down"] = 1
+    with _quiet_stdio():
+        fdm.run_ic()
+        fdm["propulsion/set-running"] = -1
+        fdm["forces/hold-down"] = 1
+        fdm.run()
     settle = round(1.5 * physics_rate_hz)
 
     def settle_at(cmds: tuple[float, float, float, float]) -> None:
@@ -204,11 +215,16 @@ class JSBSimFleet:
             height = self._spawn_enu_m[i, 2] - self.ground_z_m + self._gear_h_m
             fdm["ic/h-agl-ft"] = height / FT_TO_M
             fdm["ic/psi-true-deg"] = math.degrees(math.pi / 2.0 - yaw[i])
-            if not fdm.run_ic():
-                raise RuntimeError("jsbsim F450 initial conditions failed")
-            fdm["propulsion/set-running"] = -1
-            for k in range(4):
-                fdm[f"fcs/throttle-cmd-norm[{k}]"] = 0.0
+            with _quiet_stdio():
+                if not fdm.run_ic():
+                    raise RuntimeError("jsbsim F450 initial conditions failed")
+                fdm["propulsion/set-running"] = -1
+                for k in range(4):
+                    fdm[f"fcs/throttle-cmd-norm[{k}]"] = 0.0
+                if height <= self._gear_h_m:
+                    # Let a vehicle spawned on the ground settle onto its gear springs.
+                    for _ in range(round(0.2 * self.physics_rate_hz)):
+                        fdm.run()
             self._lat0_rad[i] = fdm["position/lat-geod-rad"]
             self._lon0_rad[i] = fdm["position/long-gc-rad"]
             self._fdms.append(fdm)
@@ -240,7 +256,30 @@ class JSBSimFleet:
                     fdm["atmosphere/wind-east-fps"] = wind_ned[i, 1] / FT_TO_M
                     fdm["atmosphere/wind-down-fps"] = wind_ned[i, 2] / FT_TO_M
                 fdm.run()
+                if fdm["position/h-agl-ft"] * FT_TO_M < self._gear_h_m - PENETRATION_LIMIT_M:
+                    self._rest_on_ground(fdm)
         self._read_state()
+
+    def _rest_on_ground(self, fdm: jsbsim.FGFDMExec) -> None:
+        """Stop a vehicle that hit the ground too hard for the F450's gear springs.
+
+        Those springs (3000 N/m) let a fall from a few metres sink through the terrain and
+        catapult the airframe back up; instead, as in the rigid-body backend, the vehicle is
+        re-initialised at rest on its gear, level, at its current horizontal position and yaw.
+        """
+        lat, lon = fdm["position/lat-geod-deg"], fdm["position/long-gc-deg"]
+        psi = fdm["attitude/psi-deg"]
+        with _quiet_stdio():
+            for name, value in (
+                ("ic/lat-geod-deg", lat), ("ic/long-gc-deg", lon),
+                ("ic/h-agl-ft", self._gear_h_m / FT_TO_M), ("ic/psi-true-deg", psi),
+                ("ic/phi-deg", 0.0), ("ic/theta-deg", 0.0),
+                ("ic/u-fps", 0.0), ("ic/v-fps", 0.0), ("ic/w-fps", 0.0),
+                ("ic/p-rad_sec", 0.0), ("ic/q-rad_sec", 0.0), ("ic/r-rad_sec", 0.0),
+            ):
+                fdm[name] = value
+            fdm.run_ic()
+            fdm["propulsion/set-running"] = -1
 
     def set_motors_enabled(self, mask: BoolArray) -> None:
         """(N,) False stops those vehicles' rotors."""

@@ -13,7 +13,7 @@ def _hovering(n: int = 1, z: float = 3.0, settle_s: float = 8.0):  # type: ignor
     spawn = np.column_stack((np.arange(n) * 10.0, np.zeros(n), np.zeros(n)))
     fleet = make_fleet("rigid", spawn)
     ctrl = FlightController(fleet.params, n)
-    target = hover_target(n, spawn + [0.0, 0.0, z])
+    target = hover_target(n, spawn + np.array([0.0, 0.0, z]))
     simulate(fleet, ctrl, target, settle_s)
     return fleet, ctrl, target
 
@@ -102,7 +102,9 @@ def test_yaw_setpoint_and_yaw_rate() -> None:
 def test_attitude_and_thrust_target() -> None:
     fleet, ctrl, target = _hovering()
     target.pos_enu_m[:] = np.nan
-    target.attitude_quat_wxyz[:] = quat_from_euler(np.array([0.15]), np.array([-0.1]), np.array([0.3]))
+    target.attitude_quat_wxyz[:] = quat_from_euler(
+        np.array([0.15]), np.array([-0.1]), np.array([0.3])
+    )
     target.thrust_norm[:] = 0.62
     trace = simulate(fleet, ctrl, target, 1.5)
     roll, pitch, yaw = euler_from_quat(trace.quat[-1])
@@ -141,7 +143,9 @@ def test_three_vehicles_with_different_targets_behave_independently() -> None:
             t.vel_enu_m_s[row] = [-1.0, 0.5, 0.2]
             t.yaw_rate_rad_s[row] = 0.4
         if i == 2:
-            t.attitude_quat_wxyz[row] = quat_from_euler(np.array([0.1]), np.array([0.0]), np.array([0.0]))[0]
+            t.attitude_quat_wxyz[row] = quat_from_euler(
+                np.array([0.1]), np.array([0.0]), np.array([0.0])
+            )[0]
             t.thrust_norm[row] = 0.61
         t.use_sliding_mode[row] = i == 0
         return t

@@ -43,7 +43,8 @@ def test_drag_reduces_the_fall_acceleration_by_c_v_over_m() -> None:
     fleet.set_motors_enabled(np.array([False]))
     trace = simulate(fleet, None, ControlTarget(1), 2.0)
     acc_z = np.diff(trace.vel[:, 0, 2]) / DT
-    expected = -GRAVITY_M_S2 - PARAMS.linear_drag_coeff_n_s_m[2] * trace.vel[:-1, 0, 2] / PARAMS.mass_kg
+    drag_z = PARAMS.linear_drag_coeff_n_s_m[2] / PARAMS.mass_kg
+    expected = -GRAVITY_M_S2 - drag_z * trace.vel[:-1, 0, 2]
     np.testing.assert_allclose(acc_z[10:], expected[10:], rtol=0.01)
 
 

@@ -56,7 +56,7 @@ def test_missing_description_and_unknown_field_are_rejected(tmp_path: Path) -> N
     del doc["mass_kg"]["description"]
     path = tmp_path / "v.yaml"
     path.write_text(yaml.safe_dump(doc))
-    with pytest.raises(VehicleParamsError, match="mass_kg.*description"):
+    with pytest.raises(VehicleParamsError, match=r"mass_kg.*description"):
         load_vehicle_params(path)
     doc = yaml.safe_load(default_params_path().read_text())
     doc["wingspan_m"] = {"value": 1.0, "description": "x", "unit": "m"}
