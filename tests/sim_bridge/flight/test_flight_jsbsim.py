@@ -27,15 +27,15 @@ def test_f450_takes_off_hovers_and_tracks_a_5m_step() -> None:
     target = hover_target(1, spawn[0] + [0.0, 0.0, 3.0], yaw_enu_rad=0.5)
     takeoff = simulate(fleet, ctrl, target, 8.0)
     assert not takeoff.on_ground[-1, 0]
-    assert abs(takeoff.pos[-1, 0, 2] - 3.0) < 0.1  # measured 0.02 m
+    assert abs(takeoff.pos[-1, 0, 2] - 3.0) < 0.1  # measured 0.018 m
     hover = simulate(fleet, ctrl, target, 10.0)
-    assert np.abs(hover.pos[:, 0, 2] - 3.0).max() < 0.2  # measured 0.02 m
+    assert np.abs(hover.pos[:, 0, 2] - 3.0).max() < 0.2  # measured 0.018 m
     np.testing.assert_allclose(hover.thrust_n[-250:, 0].mean(), fleet.params.weight_n, rtol=0.02)
     target.pos_enu_m[0] = spawn[0] + [5.0, 0.0, 3.0]
     step = simulate(fleet, ctrl, target, 10.0)
     overshoot, settle_s = step_metrics(step.t - step.t[0], step.pos[:, 0, 0], 10.0, 15.0)
-    assert overshoot < 0.20  # measured 6 %
-    assert settle_s < 8.0  # measured 5.4 s
+    assert overshoot < 0.20  # measured 7.9 %
+    assert settle_s < 8.0  # measured 4.7 s
     assert np.abs(step.pos[:, 0, 2] - 3.0).max() < 0.1
 
 
