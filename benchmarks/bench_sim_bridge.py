@@ -123,15 +123,15 @@ def main() -> None:
     print()
     print(
         "| vehicles | CPU at --speed 1 (% of one core) | per vehicle (%) | telemetry msgs/s per "
-        "vehicle | max real-time factor |"
+        "vehicle | achieved RTF at --speed 1 | max real-time factor |"
     )
-    print("|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|")
     for count in args.counts:
         real = asyncio.run(_measure(count, 1.0, args.duration_s, args.fdm))
         fast = asyncio.run(_measure(count, 1e6, args.rtf_duration_s, args.fdm))
         print(
             f"| {count} | {real['cpu_core_pct']:.1f} | {real['cpu_per_vehicle_pct']:.2f} | "
-            f"{real['msgs_per_vehicle_s']:.0f} | {fast['rtf']:.1f}x |",
+            f"{real['msgs_per_vehicle_s']:.0f} | {real['rtf']:.2f} | {fast['rtf']:.1f}x |",
             flush=True,
         )
 
