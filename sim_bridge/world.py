@@ -330,7 +330,7 @@ def build_world(config: SimConfig, send: Callable[[int, bytes], None], clock: Si
         identity = VehicleIdentity(
             instance=i,
             system_id=i + 1,
-            spawn_enu_m=tuple(float(v) for v in spawn[i]),
+            spawn_enu_m=(float(spawn[i, 0]), float(spawn[i, 1]), float(spawn[i, 2])),
             origin_lat_deg=origins[i][0],
             origin_lon_deg=origins[i][1],
             origin_alt_m=origins[i][2],
