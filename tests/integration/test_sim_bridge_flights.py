@@ -405,3 +405,44 @@ def test_kill_and_link_loss_injection() -> None:
                 client.close()
 
     _run(main(), 60)
+
+
+def test_cli_prints_ready_lines_and_exits_0_on_sigint_and_sigterm() -> None:
+    import signal
+    import subprocess
+    import sys
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        plan = _free_plan(2)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "sim_bridge",
+                "--count",
+                "2",
+                "--signing-key",
+                "11" * 32,
+                "--api-port-base",
+                str(plan.api_port_base),
+                "--remote-port-base",
+                str(plan.remote_port_base),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            assert proc.stdout is not None
+            lines = [proc.stdout.readline() for _ in range(2)]  # blocks until printed
+            assert lines[1].startswith(
+                f"vehicle 2 ready: sysid 2 udp 127.0.0.1:{plan.api_port_base + 1} -> "
+                f"127.0.0.1:{plan.remote_port_base + 1} spawn (3.0, 0.0, 0.0)"
+            )
+            proc.send_signal(sig)
+            out, err = proc.communicate(timeout=20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+        assert proc.returncode == 0, err
+        assert "signing: accepted=0" in out and "Traceback" not in err
