@@ -49,6 +49,7 @@ class XMixer:
         self._col_thrust = inv[:, 0].copy()  # = 1/4 each
         self._cols_rp = inv[:, 1:3].T.copy()  # (2,4)
         self._col_yaw = inv[:, 3].copy()
+        self._cols_torque = inv[:, 1:].T.copy()  # (3,4)
         self.rotor_max_n = params.rotor_thrust_max_n
         # Which body axes the last mix() could not deliver in full (roll, pitch, yaw), (N,3):
         # the rate controller stops integrating on them (PX4's saturation-based anti-windup).
@@ -64,11 +65,17 @@ class XMixer:
         rotor stays in range, so thrust, roll and pitch are unaffected by a large yaw demand.
         """
         hi = self.rotor_max_n
+        thrust_n = np.asarray(thrust_n, dtype=float)
+        # Fast path: nothing saturates, the plain inverse is exact.
+        u = torque_body_nm @ self._cols_torque + (thrust_n * 0.25)[:, None]
+        if u.min() >= 0.0 and u.max() <= hi:
+            self.limited = np.zeros((len(u), 3), dtype=bool)
+            return u
         u_rp = torque_body_nm[:, :2] @ self._cols_rp  # (N,4), zero-mean per row
         spread = u_rp.max(axis=1) - u_rp.min(axis=1)
         scale = np.where(spread > hi, hi / np.maximum(spread, 1e-12), 1.0)
         u_rp = u_rp * scale[:, None]
-        u = u_rp + (np.asarray(thrust_n, dtype=float) * 0.25)[:, None]
+        u = u_rp + (thrust_n * 0.25)[:, None]
         lo_gap = -u.min(axis=1)  # > 0: a rotor below zero, shift up
         hi_gap = u.max(axis=1) - hi  # > 0: a rotor above max, shift down
         shift = np.maximum(lo_gap, 0.0) - np.maximum(hi_gap, 0.0)
