@@ -44,18 +44,19 @@ def cell_moments(
     n = len(pts_b)
     l = len(poly_b)
     r0 = poly_b
-    r1 = np.roll(poly_b, -1, axis=0)
+    nxt = np.concatenate([np.arange(1, l), [0]])
+    r1 = poly_b[nxt]
     seg = r1 - r0
     mid, nrm, tan = edges.mid, edges.nrm, edges.tan
 
     # (a) crossings of each bisector with each region edge
-    d0 = nrm @ r0.T - np.einsum("ec,ec->e", mid, nrm)[:, None]  # (E, l) signed offsets
+    d0 = nrm @ r0.T - (mid[:, 0] * nrm[:, 0] + mid[:, 1] * nrm[:, 1])[:, None]  # (E, l)
     side = d0 >= 0.0
-    d1 = np.roll(d0, -1, axis=1)
-    crosses = side != np.roll(side, -1, axis=1)
+    d1 = d0[:, nxt]
+    crosses = side != side[:, nxt]
     with np.errstate(divide="ignore", invalid="ignore"):
         u = np.where(crosses, d0 / (d0 - d1), 0.0)
-    s = tan @ r0.T + u * (tan @ seg.T) - np.einsum("ec,ec->e", mid, tan)[:, None]
+    s = tan @ r0.T + u * (tan @ seg.T) - (mid[:, 0] * tan[:, 0] + mid[:, 1] * tan[:, 1])[:, None]
     s_sorted = np.sort(np.where(crosses, s, np.inf), axis=1)
     half = l // 2
     lo = np.maximum(s_sorted[:, 0 : 2 * half : 2], edges.s_lo[:, None])
@@ -85,7 +86,7 @@ def cell_moments(
     g = np.concatenate([np.arange(l, dtype=np.float64), k_idx + u_c])
     order = np.argsort(g, kind="stable")
     q = np.concatenate([r0, pts_c])[order]
-    q_next = np.roll(q, -1, axis=0)
+    q_next = np.concatenate([q[1:], q[:1]])
     if n_c == 0:
         owner = np.full(len(q), int(np.argmin(np.sum((pts_b - r0[0]) ** 2, axis=1))))
     else:
@@ -104,7 +105,7 @@ def cell_moments(
     area2 += np.bincount(owner, c, minlength=n)
     mom_x += np.bincount(owner, (q_rel[:, 0] + q_next_rel[:, 0]) * c, minlength=n)
     mom_y += np.bincount(owner, (q_rel[:, 1] + q_next_rel[:, 1]) * c, minlength=n)
-    mass: FloatArray = 0.5 * area2
+    mass: FloatArray = np.asarray(0.5 * area2, dtype=np.float64)
     first_moment: FloatArray = np.column_stack([mom_x, mom_y]) / 6.0
     shared: NDArray[np.bool_] = length > min_edge_len_m
     return mass, first_moment, shared

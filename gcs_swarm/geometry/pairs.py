@@ -88,26 +88,28 @@ def _collinear_candidates(pts: FloatArray) -> tuple[IntArray, IntArray, IntArray
 def voronoi_edges(pts_b: FloatArray) -> EdgeSet:
     """Candidate pairs of generators pts_b (N >= 2, 2) and their Voronoi edge extents."""
     i, j, cand, degenerate = _candidates(pts_b)
-    pi, pj = pts_b[i], pts_b[j]
-    diff = pj - pi
-    sep = np.hypot(diff[:, 0], diff[:, 1])
-    safe = np.where(sep > 0.0, sep, 1.0)
-    nrm = diff / safe[:, None]
-    tan = np.column_stack([-nrm[:, 1], nrm[:, 0]])
-    mid = 0.5 * (pi + pj)
+    x, y = pts_b[:, 0], pts_b[:, 1]
+    xi, yi, xj, yj = x[i], y[i], x[j], y[j]
+    dx, dy = xj - xi, yj - yi
+    sep = np.hypot(dx, dy)
+    inv = 1.0 / np.where(sep > 0.0, sep, 1.0)
+    nx, ny = dx * inv, dy * inv
+    mid = np.column_stack([0.5 * (xi + xj), 0.5 * (yi + yj)])
+    nrm = np.column_stack([nx, ny])
+    tan = np.column_stack([-ny, nx])
     # constraint from k: (mid + s tan - (p_i + p_k)/2) . (p_k - p_i) <= 0  <=>  a s <= b
-    pk = pts_b[cand]
-    w = pk - pi[:, None, :]
-    a = np.einsum("ekc,ec->ek", w, tan)
-    b = 0.5 * np.einsum("ekc,ekc->ek", pk - pj[:, None, :], w)
+    xk, yk = x[cand], y[cand]
+    wx, wy = xk - xi[:, None], yk - yi[:, None]
+    a = wy * nx[:, None] - wx * ny[:, None]
+    b = 0.5 * ((xk - xj[:, None]) * wx + (yk - yj[:, None]) * wy)
     self_pair = (cand == i[:, None]) | (cand == j[:, None])  # i, j (or "none") constrain nothing
-    a = np.where(self_pair, 0.0, a)
-    b = np.where(self_pair, 0.0, b)
+    a[self_pair] = 0.0
+    b[self_pair] = 0.0
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = b / a
     s_hi = np.where(a > 0.0, ratio, np.inf).min(axis=1)
     s_lo = np.where(a < 0.0, ratio, -np.inf).max(axis=1)
     blocked = ((a == 0.0) & (b < 0.0)).any(axis=1) | (sep == 0.0)
-    s_lo = np.where(blocked, np.inf, s_lo)
-    s_hi = np.where(blocked, -np.inf, s_hi)
+    s_lo[blocked] = np.inf
+    s_hi[blocked] = -np.inf
     return EdgeSet(i, j, mid, nrm, tan, s_lo, s_hi, sep, degenerate)

@@ -29,6 +29,11 @@ def _readonly(arr: FloatArray) -> FloatArray:
     return arr
 
 
+def _readonly_int(arr: NDArray[np.intp]) -> NDArray[np.intp]:
+    arr.setflags(write=False)
+    return arr
+
+
 def _signed_area(poly_b: FloatArray) -> float:
     x, y = poly_b[:, 0], poly_b[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
@@ -166,6 +171,7 @@ class PlanarRegion:
         self.T_b_from_world = _readonly(Ti)
         self.normal = _readonly(rot[:, 2].copy())
         self.area_m2 = float(area_m2)
+        self.next_vertex = _readonly_int(np.roll(np.arange(len(poly_b)), -1))
         self._edge_start = poly_b
         self._edge_vec = np.roll(poly_b, -1, axis=0) - poly_b
         self._edge_len2 = np.einsum("ij,ij->i", self._edge_vec, self._edge_vec)

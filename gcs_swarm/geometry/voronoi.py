@@ -18,16 +18,18 @@ the region frame {B}, metres.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gcs_swarm.geometry.clip import clean_ring, clip_rings
 from gcs_swarm.geometry.moments import cell_moments
-from gcs_swarm.geometry.pairs import EdgeSet, voronoi_edges
+from gcs_swarm.geometry.pairs import SMALL_N, EdgeSet, voronoi_edges
 from gcs_swarm.geometry.quadrature import Density, polygon_mass_centroid, ring_moments
 from gcs_swarm.geometry.region import PlanarRegion
+from gcs_swarm.geometry.small import small_cell_moments
 from gcs_swarm.geometry.ties import break_ties, tie_tol_m
 
 FloatArray = NDArray[np.float64]
@@ -36,6 +38,7 @@ IntArray = NDArray[np.intp]
 __all__ = ["Partition", "cell_of_vehicle", "partition_swarm", "polygon_mass_centroid"]
 
 EMPTY_MASS_REL = 1e-12
+_NO_PAIRS = np.zeros((0, 2), dtype=np.intp)
 
 
 @dataclass(frozen=True)
@@ -50,7 +53,8 @@ class Partition:
     centroid_b: (N, 2) C_Vi; centroid_world_m: (N, 3) the same in the world frame (S4).
     projected_b: (N, 2) the generators (projections after tie-breaking).
     neighbours: per generator, the indices whose cells share a boundary piece of positive
-        length (> 1e-9 x region size) with its cell inside the region (eq. 5).
+        length (> 1e-9 x region size) with its cell inside the region (eq. 5); built on first
+        access from neighbour_pairs (K, 2), each such pair once.
     """
 
     cell_vertices_b: list[FloatArray]
@@ -58,7 +62,12 @@ class Partition:
     centroid_b: FloatArray
     centroid_world_m: FloatArray
     projected_b: FloatArray
-    neighbours: list[IntArray] = field(default_factory=list)
+    neighbour_pairs: IntArray
+
+    @cached_property
+    def neighbours(self) -> list[IntArray]:
+        return _neighbour_lists(len(self.mass), self.neighbour_pairs[:, 0],
+                                self.neighbour_pairs[:, 1])
 
 
 def _as_positions(pos_m: ArrayLike) -> FloatArray:
@@ -77,6 +86,15 @@ def _edges_without_ties(region: PlanarRegion, pts_b: FloatArray) -> tuple[FloatA
             return pts_b, edges
         pts_b, _ = break_ties(region, pts_b)
     return pts_b, edges
+
+
+def _spread_small(region: PlanarRegion, pts_b: FloatArray) -> FloatArray:
+    """Spread coincident generators of a small swarm (all pairwise distances checked)."""
+    diff = pts_b[:, None, :] - pts_b[None, :, :]
+    d2 = (diff * diff).sum(axis=2) + np.diag(np.full(len(pts_b), np.inf))
+    if d2.min() < tie_tol_m(region) ** 2:
+        pts_b, _ = break_ties(region, pts_b)
+    return pts_b
 
 
 def _neighbour_lists(n: int, i: IntArray, j: IntArray) -> list[IntArray]:
@@ -131,23 +149,31 @@ def partition_swarm(
     n = len(pos)
     pts_b = region.project_b(pos)
     if n == 0:
-        return Partition([], np.zeros(0), np.zeros((0, 2)), np.zeros((0, 3)), pts_b, [])
+        return Partition([], np.zeros(0), np.zeros((0, 2)), np.zeros((0, 3)), pts_b, _NO_PAIRS)
     if n == 1:
         mass_1, cen = polygon_mass_centroid(region.polygon_b, density)
         cen_b = cen[None, :]
         return Partition(
             [region.polygon_b.copy()] if want_cells else [],
-            np.array([mass_1]), cen_b, region.to_world(cen_b), pts_b, [np.zeros(0, dtype=np.intp)],
+            np.array([mass_1]), cen_b, region.to_world(cen_b), pts_b, _NO_PAIRS,
         )
-    pts_b, edges = _edges_without_ties(region, pts_b)
     poly = region.polygon_b
     min_len = 1e-9 * region.scale_m
-    mass, moment, shared = cell_moments(poly, pts_b, edges, min_len)
-    neighbours = _neighbour_lists(n, edges.i[shared], edges.j[shared])
+    if n <= SMALL_N:
+        pts_b = _spread_small(region, pts_b)
+        mass, moment, edge_len = small_cell_moments(poly, region.next_vertex, pts_b)
+        pairs = np.argwhere(np.triu(edge_len > min_len, k=1))
+    else:
+        pts_b, edges = _edges_without_ties(region, pts_b)
+        mass, moment, shared = cell_moments(poly, pts_b, edges, min_len)
+        pairs = np.column_stack([edges.i[shared], edges.j[shared]])
     cells: list[FloatArray] = []
     if want_cells or density is not None:
-        voronoi_pair = edges.s_hi >= edges.s_lo  # neighbours of the unbounded diagram
-        nbr = _neighbour_matrix(n, edges.i[voronoi_pair], edges.j[voronoi_pair])
+        if n <= SMALL_N:
+            nbr = np.array([np.delete(np.arange(n), k) for k in range(n)], dtype=np.intp)
+        else:
+            voronoi_pair = edges.s_hi >= edges.s_lo  # neighbours of the unbounded diagram
+            nbr = _neighbour_matrix(n, edges.i[voronoi_pair], edges.j[voronoi_pair])
         rings, counts = clip_rings(poly, pts_b, nbr)
         if density is not None:
             mass, moment = ring_moments(rings, density, origin_b=pts_b)
@@ -155,7 +181,7 @@ def partition_swarm(
             tol = 1e-12 * region.scale_m
             cells = [clean_ring(rings[k, : counts[k]], tol) for k in range(n)]
     mass, centroid_b = _finish(region, pts_b, mass, moment)
-    return Partition(cells, mass, centroid_b, region.to_world(centroid_b), pts_b, neighbours)
+    return Partition(cells, mass, centroid_b, region.to_world(centroid_b), pts_b, pairs)
 
 
 def cell_of_vehicle(
