@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_COMPLETED, EXIT_NOT_COMPLETED, MissionError
 from gcs_swarm.mission.domain import Mission
 from gcs_swarm.mission.loader import load_mission
-from gcs_swarm.output.metrics import Track
-from gcs_swarm.output.report import summarise, write_outputs
-from gcs_swarm.sim.kinematic import SimulationResult, simulate
+
+if TYPE_CHECKING:
+    from gcs_swarm.output.metrics import Track
+    from gcs_swarm.sim.kinematic import SimulationResult
 
 SNAPSHOT_COUNT = 6
 
@@ -23,7 +25,7 @@ def _load(path: str, err: Console) -> Mission | None:
     try:
         return load_mission(path)
     except MissionError as exc:
-        err.print(f"[red]error:[/red] {exc}", highlight=False, markup=True)
+        err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False, soft_wrap=True)
         return None
 
 
@@ -48,11 +50,16 @@ def _snapshot_times(mission: Mission) -> list[float]:
 
 def result_track(result: SimulationResult) -> Track:
     """The logged trajectories of a simulation as a Track."""
+    from gcs_swarm.output.metrics import Track
+
     return Track(result.t_s, result.pos_m, result.vel_m_s, result.alive)
 
 
 def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
     """`gcs-swarm simulate`: the kinematic simulation of eq. 10 and its outputs."""
+    from gcs_swarm.output.report import summarise, write_outputs  # matplotlib: load on use
+    from gcs_swarm.sim.kinematic import simulate
+
     err = Console(stderr=True)
     mission = _load(path, err)
     if mission is None:
@@ -64,7 +71,7 @@ def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
         TextColumn("{task.percentage:>5.1f}%"),
         TimeRemainingColumn(),
         console=console,
-        disable=quiet or not sys.stderr.isatty() and not console.is_terminal,
+        disable=quiet or not console.is_terminal,
         transient=True,
     ) as progress:
         job = progress.add_task(f"simulating {mission.name}", total=1.0)

@@ -10,6 +10,7 @@ Every motion answers two questions for any time t >= 0:
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Protocol
@@ -125,7 +126,7 @@ class WaypointPath:
         wps = np.asarray(self.waypoints_m, dtype=float)
         segments = []
         starts = [self.start_s]
-        for a, b in zip(wps[:-1], wps[1:], strict=True):
+        for a, b in itertools.pairwise(wps):
             length = float(np.linalg.norm(b - a))
             if length == 0.0:
                 continue

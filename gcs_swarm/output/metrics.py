@@ -75,8 +75,9 @@ def coverage_fraction(mission: Mission, motion: RegionMotion, track: Track) -> f
         if footprint is not None:
             return float(covered_mask(targets, sensors, footprint / 2, p=np.inf).mean())
         return float(covered_mask(targets, sensors, r_s).mean())
+    every = max(1, len(track.t_s) // 50)
     targets = np.concatenate(
-        [region_samples(motion.region_at(float(t)), 0.5) for t in track.t_s[:: max(1, len(track.t_s) // 50)]]
+        [region_samples(motion.region_at(float(t)), 0.5) for t in track.t_s[::every]]
     )
     return float(covered_mask(targets, track.live_points(), r_s).mean())
 

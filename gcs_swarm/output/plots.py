@@ -11,15 +11,15 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from numpy.typing import NDArray
 
-from gcs_swarm.coverage.sweep import SweepMotion, piece_extent, piece_section, uv_to_world  # noqa: E402
-from gcs_swarm.geometry.region import PlanarRegion  # noqa: E402
-from gcs_swarm.mission.domain import Box, SweepTask  # noqa: E402
-from gcs_swarm.output.metrics import Track  # noqa: E402
+from gcs_swarm.coverage.sweep import SweepMotion, piece_extent, piece_section, uv_to_world
+from gcs_swarm.geometry.region import PlanarRegion
+from gcs_swarm.mission.domain import Box, SweepTask
+from gcs_swarm.output.metrics import Track
 
 FloatArray = NDArray[np.float64]
 REGION_COLOUR = "#f5d327"

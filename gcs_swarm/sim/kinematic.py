@@ -87,7 +87,7 @@ def simulate(
     its neighbours re-partition at the next tick (the paper's case 5).
     """
     dt = 1.0 / mission.control.rate_hz
-    steps = int(round(mission.duration_s / dt))
+    steps = round(mission.duration_s / dt)
     n = mission.vehicles.count
     motion = motion_for(mission.task)
     pos = np.array(mission.vehicles.initial_positions_m, dtype=float)
