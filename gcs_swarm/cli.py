@@ -29,6 +29,17 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("mission")
     sim.add_argument("--out", required=True, help="output directory")
     sim.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    fly = sub.add_parser("fly", help="fly the mission over MAVLink (built-in simulator by default)")
+    fly.add_argument("mission")
+    fly.add_argument("--out", default=None, help="output directory")
+    fly.add_argument("--connect", action="append", default=[], metavar="URL",
+                     help="MAVLink URL (udpin://0.0.0.0:14540, udpout://, tcpout://, serial://); "
+                          "repeat for several links; default: start the built-in simulator")
+    fly.add_argument("--speed", type=float, default=1.0,
+                     help="simulation speed-up K of the built-in simulator")
+    fly.add_argument("--signing-key", default=None, metavar="HEX",
+                     help="MAVLink 2 signing key, 64 hex digits")
+    fly.add_argument("--quiet", action="store_true", help="no live view")
     return parser
 
 
@@ -41,6 +52,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return app.run_check(args.mission)
         if args.command == "simulate":
             return app.run_simulate(args.mission, args.out, quiet=args.quiet)
+        if args.command == "fly":
+            from gcs_swarm.fly import run_fly
+
+            return run_fly(args)
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
