@@ -11,6 +11,7 @@ SITL reports). The warning level only ever rises (PX4 latches it).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from enum import IntEnum
 
 _RHO_KG_M3 = 1.225
@@ -57,11 +58,11 @@ class Battery:
         """Pack voltage, V."""
         return self.n_cells * (self.v_empty + (self.v_charged - self.v_empty) * self.remaining)
 
-    def drain(self, rotor_thrusts_n: tuple[float, ...], powered: bool, dt_s: float) -> None:
+    def drain(self, rotor_thrusts_n: Sequence[float], powered: bool, dt_s: float) -> None:
         """Integrate the charge used over dt_s with the given rotor thrusts (N)."""
         power_w = _AVIONICS_W
         if powered:
-            power_w += _K_ROTOR * sum(max(t, 0.0) ** 1.5 for t in rotor_thrusts_n)
+            power_w += _K_ROTOR * sum([t**1.5 for t in rotor_thrusts_n if t > 0.0])
         self.current_a = power_w / max(self.voltage_v, 1.0)
         self.consumed_mah += self.current_a * dt_s / 3.6
 

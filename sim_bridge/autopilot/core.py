@@ -55,6 +55,8 @@ from sim_bridge.flight.types import ControlTarget, FleetState
 M = mavlink
 COMPONENT_ID = 1
 NAN = math.nan
+_NAN3 = (NAN, NAN, NAN)
+_NAN4 = (NAN, NAN, NAN, NAN)
 
 #: Seconds off the ground before PX4's land detector reports a takeoff.
 TAKEOFF_DETECT_S = 0.1
@@ -470,7 +472,7 @@ class Autopilot:
 
     def _step_battery(self, state: FleetState, i: int, dt: float) -> None:
         bat = self.battery
-        bat.drain(tuple(state.rotor_thrust_n[i].tolist()), self._motors_on, dt)
+        bat.drain(state.rotor_thrust_n[i].tolist(), self._motors_on, dt)
         p = self.params
         level = bat.update_warning(p["BAT_LOW_THR"], p["BAT_CRIT_THR"], p["BAT_EMERGEN_THR"])
         if level == BatteryWarning.LOW:
@@ -657,8 +659,7 @@ class Autopilot:
 
     # -- messages out: the flight-controller target ----------------------------------------------
     def write_target(self, target: ControlTarget, i: int) -> None:
-        """Write row i of the fleet ``ControlTarget`` (world ENU / FLU)."""
-        target.clear(i)
+        """Write row i of the fleet ``ControlTarget`` (world ENU / FLU); every field is set."""
         target.motors_on[i] = self._motors_on
         target.use_sliding_mode[i] = self.use_sliding_mode
         kind = self._out_kind
@@ -668,7 +669,17 @@ class Autopilot:
             target.acc_enu_m_s2[i] = self._out_acc_enu
             target.yaw_enu_rad[i] = self._out_yaw_enu
             target.yaw_rate_rad_s[i] = self._out_yaw_rate
+            target.attitude_quat_wxyz[i] = _NAN4
+            target.body_rate_rad_s[i] = _NAN3
+            target.thrust_norm[i] = NAN
         elif kind in ("idle", "attitude"):
+            target.pos_enu_m[i] = _NAN3
+            target.vel_enu_m_s[i] = _NAN3
+            target.acc_enu_m_s2[i] = _NAN3
+            target.yaw_enu_rad[i] = NAN
+            target.yaw_rate_rad_s[i] = NAN
             target.attitude_quat_wxyz[i] = self._out_quat
-            target.body_rate_rad_s[i] = self._out_rates if kind == "attitude" else (NAN, NAN, NAN)
+            target.body_rate_rad_s[i] = self._out_rates if kind == "attitude" else _NAN3
             target.thrust_norm[i] = self._out_thrust
+        else:
+            target.clear(i)

@@ -16,6 +16,7 @@ vehicle goes back to Offboard (the user intention never changed).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import Enum, IntEnum
 
@@ -153,6 +154,9 @@ class Failsafe:
         self._fallback = Action.NONE
         self.action = Action.NONE
         self.notices: list[tuple[int, str]] = []  # (MAV_SEVERITY, text)
+        # Inputs of the last evaluation and when a deferred action falls due (skip if unchanged).
+        self._last_inputs: tuple[Conditions, int] | None = None
+        self._next_deadline_s = math.inf
 
     @property
     def in_failsafe(self) -> bool:
@@ -165,10 +169,12 @@ class Failsafe:
 
     def on_user_mode_change(self) -> None:
         """User takeover: drop every action that a mode change clears (all but Terminate)."""
-        self._active = {k: a for k, a in self._active.items() if a.clear == Clear.NEVER}
+        self.on_disarm()
 
     def on_disarm(self) -> None:
-        self._active = {k: a for k, a in self._active.items() if a.clear == Clear.NEVER}
+        if self._active:
+            self._active = {k: a for k, a in self._active.items() if a.clear == Clear.NEVER}
+        self._last_inputs = None
 
     def _notify(self, cause: str, action: Action, delay_s: float = 0.0) -> None:
         label = ACTION_LABELS.get(action)
@@ -195,11 +201,15 @@ class Failsafe:
     def update(self, c: Conditions, now_s: float) -> Action:
         """Re-evaluate; returns the selected action (DISARM: the commander must disarm)."""
         p = self.params
+        inputs = (c, p.version)
+        if inputs == self._last_inputs and now_s < self._next_deadline_s:
+            return self.action
+        self._last_inputs = inputs
         if c.armed and not self._was_armed:
             self._battery_at_arming = c.battery_warning
         self._was_armed = c.armed
-        if not c.armed:
-            self.on_disarm()
+        if not c.armed and self._active:
+            self._active = {k: a for k, a in self._active.items() if a.clear == Clear.NEVER}
         dll = int(p["NAV_DLL_ACT"])
         if dll != 0 and c.user_mode not in (NavState.AUTO_LAND, NavState.AUTO_PRECLAND):
             action, clear = _dll_action(dll)
@@ -221,8 +231,13 @@ class Failsafe:
             self._notify("offboard", fallback)
         self._fallback = fallback if c.armed else Action.NONE
         selected = self._fallback
+        self._next_deadline_s = math.inf
         for active in self._active.values():
-            action = active.action if now_s >= active.deferred_until_s else Action.HOLD
+            if now_s >= active.deferred_until_s:
+                action = active.action
+            else:
+                action = Action.HOLD
+                self._next_deadline_s = min(self._next_deadline_s, active.deferred_until_s)
             selected = max(selected, action)
         self.action = selected
         return selected

@@ -123,6 +123,8 @@ class ParamStore:
     def __init__(self, system_id: int, overrides: dict[str, float] | None = None) -> None:
         self._values: dict[str, float] = {s.name: s.default for s in PARAM_SPECS}
         self._values["MAV_SYS_ID"] = float(system_id)
+        #: Incremented on every set, so consumers can cache what they derive from params.
+        self.version = 0
         self._names = [s.name for s in PARAM_SPECS]
         self._index = {name: i for i, name in enumerate(self._names)}
         for name, value in (overrides or {}).items():
@@ -146,6 +148,7 @@ class ParamStore:
         if not math.isfinite(value):
             raise ValueError(f"{name}: non-finite value {value}")
         self._values[name] = float(round(value)) if spec.param_type == INT32 else value
+        self.version += 1
         return self._values[name]
 
     def name_at(self, index: int) -> str:

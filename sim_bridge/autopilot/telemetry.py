@@ -7,6 +7,7 @@ PX4 v1.16 (see ``shared/reference/px4-mavlink.md`` section 3).
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections.abc import Callable
 
@@ -59,18 +60,18 @@ _UID_BASE = 0x4E4F5458_00000000  # arbitrary board uid; PX4 SITL adds sysid - 1
 
 
 class StreamScheduler:
-    """Per-stream intervals (s) and due times; ``due`` costs one comparison when nothing is due."""
+    """Per-stream intervals (s) and due times in a heap: O(log n) per message sent."""
 
     _EPS_S = 1e-6
 
     def __init__(self, start_s: float) -> None:
         self._interval_s: dict[int, float] = {}
-        self._next_s: dict[int, float] = {}
+        self._generation: dict[int, int] = {}
+        self._heap: list[tuple[float, int, int]] = []  # (due_s, msg_id, generation)
         for msg_id, rate in DEFAULT_RATES_HZ.items():
             if rate > 0.0:
                 self._interval_s[msg_id] = 1.0 / rate
-                self._next_s[msg_id] = start_s
-        self._earliest_s = start_s
+        self.reset(start_s)
 
     @staticmethod
     def is_known(msg_id: int) -> bool:
@@ -80,6 +81,11 @@ class StreamScheduler:
     def interval_s(self, msg_id: int) -> float | None:
         """Current interval of a stream, s; None when it is off."""
         return self._interval_s.get(msg_id)
+
+    def _schedule(self, msg_id: int, due_s: float) -> None:
+        gen = self._generation.get(msg_id, 0) + 1
+        self._generation[msg_id] = gen
+        heapq.heappush(self._heap, (due_s, msg_id, gen))
 
     def set_interval(self, msg_id: int, interval_us: float, now_s: float) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics: -1 stop, 0 default, >0 microseconds."""
@@ -94,42 +100,46 @@ class StreamScheduler:
             interval = interval_us * 1e-6
         if interval is None:
             self._interval_s.pop(msg_id, None)
-            self._next_s.pop(msg_id, None)
+            self._generation[msg_id] = self._generation.get(msg_id, 0) + 1  # drop its entry
         else:
             self._interval_s[msg_id] = interval
-            self._next_s[msg_id] = now_s
-        self._earliest_s = min(self._next_s.values(), default=math.inf)
+            self._schedule(msg_id, now_s)
         return True
 
     def reset(self, start_s: float) -> None:
-        """Everything due at ``start_s`` (after a reboot)."""
-        for msg_id in self._next_s:
-            self._next_s[msg_id] = start_s
-        self._earliest_s = start_s
+        """Every active stream due at ``start_s`` (boot / reboot)."""
+        self._heap = []
+        for msg_id in self._interval_s:
+            self._schedule(msg_id, start_s)
 
     def due(self, now_s: float) -> list[int]:
         """Message ids due at now_s, advancing their due times."""
-        if now_s + self._EPS_S < self._earliest_s:
+        heap = self._heap
+        limit = now_s + self._EPS_S
+        if not heap or heap[0][0] > limit:
             return []
         out = []
-        earliest = math.inf
-        for msg_id, next_s in self._next_s.items():
-            if now_s + self._EPS_S >= next_s:
-                out.append(msg_id)
-                interval = self._interval_s[msg_id]
-                next_s += interval
-                if next_s + self._EPS_S <= now_s:  # fell behind by a whole interval: re-anchor
-                    next_s = now_s + interval
-                self._next_s[msg_id] = next_s
-            earliest = min(earliest, next_s)
-        self._earliest_s = earliest
+        reschedule = []
+        while heap and heap[0][0] <= limit:
+            due_s, msg_id, gen = heapq.heappop(heap)
+            if gen != self._generation.get(msg_id):
+                continue  # stale entry of a re-configured or stopped stream
+            out.append(msg_id)
+            interval = self._interval_s[msg_id]
+            due_s += interval
+            if due_s <= limit:  # fell behind by a whole interval: re-anchor
+                due_s = now_s + interval
+            reschedule.append((due_s, msg_id, gen))
+        for entry in reschedule:
+            heapq.heappush(heap, entry)
         return out
 
 
 def _clamp_int(value: float, lo: int, hi: int) -> int:
-    if not math.isfinite(value):
+    if value != value or value == math.inf or value == -math.inf:
         return 0
-    return int(min(max(round(value), lo), hi))
+    r = round(value)
+    return lo if r < lo else hi if r > hi else r
 
 
 def _cdeg_heading(yaw_rad: float) -> int:

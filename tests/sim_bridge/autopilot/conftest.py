@@ -73,7 +73,8 @@ class Harness:
     def command(self, command: int, *params: float, target: tuple[int, int] = (1, 1)) -> Any:
         """COMMAND_LONG (missing params NaN, as MAVSDK sends them); returns the COMMAND_ACK."""
         p = list(params) + [NAN] * (7 - len(params))
-        replies = self.send(mavlink.MAVLink_command_long_message(target[0], target[1], command, 0, *p))
+        msg = mavlink.MAVLink_command_long_message(target[0], target[1], command, 0, *p)
+        replies = self.send(msg)
         acks = [m for m in replies if m.get_type() == "COMMAND_ACK"]
         assert len(acks) == 1, replies
         return acks[0]

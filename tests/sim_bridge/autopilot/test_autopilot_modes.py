@@ -91,9 +91,8 @@ def test_boot_heartbeat_is_px4_hold_standby(sim) -> None:
     hb = [m for m in out if m.get_type() == "HEARTBEAT"]
     assert len(hb) == 1
     h = hb[0]
-    assert (h.type, h.autopilot, h.base_mode, h.custom_mode, h.system_status, h.mavlink_version) == (
-        2, 12, 29, HOLD_CUSTOM, 3, 3
-    )
+    fields = (h.type, h.autopilot, h.base_mode, h.custom_mode, h.system_status, h.mavlink_version)
+    assert fields == (2, 12, 29, HOLD_CUSTOM, 3, 3)
     assert sim.ap.mode_name == "LOITER"
 
 
@@ -112,7 +111,8 @@ def test_arming_refused_until_position_valid_then_accepted(sim) -> None:
     sim.step(2.5)
     status = sim.of_type("SYS_STATUS")[-1]
     assert status.onboard_control_sensors_health & 0x10000000
-    assert status.onboard_control_sensors_present & 0x20 and status.onboard_control_sensors_health & 0x20
+    assert status.onboard_control_sensors_present & 0x20
+    assert status.onboard_control_sensors_health & 0x20
     assert sim.command(M.MAV_CMD_REQUEST_MESSAGE, 242).result == ACCEPTED
     assert len(sim.of_type("HOME_POSITION")) >= 1
     assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED
@@ -203,7 +203,8 @@ def test_land_detects_touchdown_and_disarms_two_seconds_later(sim) -> None:
     sim.step(20.0, until=lambda h: not h.ap.armed)
     assert sim.touchdown_s is not None
     assert abs(sim.now - sim.touchdown_s - 2.0) < 0.2
-    landed_at = [t for t, m in sim.log if m.get_type() == "STATUSTEXT" and m.text == "Landing detected"]
+    landed_at = [t for t, m in sim.log
+                 if m.get_type() == "STATUSTEXT" and m.text == "Landing detected"]
     assert abs(sim.now - landed_at[-1] - 2.0) < 0.05
     sim.step(1.0)
     hb = sim.heartbeat()

@@ -1,10 +1,11 @@
-"""Params, telemetry rates and fields, REQUEST_MESSAGE, generic commands, PING/TIMESYNC, missions."""
+"""Params, telemetry rates/fields, REQUEST_MESSAGE, generic commands, PING/TIMESYNC, missions."""
 
 from __future__ import annotations
 
 import math
 import struct
 
+import numpy as np
 import pymap3d
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -136,7 +137,7 @@ def test_telemetry_field_conventions(sim) -> None:
     sim.wait_ekf()
     # Put the vehicle 30 m north, 40 m east, 12 m up, moving north-east, nose east (ENU yaw 0).
     s = sim.state
-    s.pos_enu_m[0] = sim.spawn + [40.0, 30.0, 12.0]
+    s.pos_enu_m[0] = sim.spawn + np.array([40.0, 30.0, 12.0])
     s.vel_enu_m_s[0] = [1.0, 2.0, -0.5]
     s.on_ground[0] = False
     s.quat_wxyz[0] = [1.0, 0.0, 0.0, 0.0]
@@ -147,9 +148,10 @@ def test_telemetry_field_conventions(sim) -> None:
     lpn = tb.local_position_ned(now)
     assert (lpn.x, lpn.y, lpn.z, lpn.vx, lpn.vy, lpn.vz) == pytest.approx((30, 40, -12, 2, 1, 0.5))
     gpi = tb.global_position_int(now)
-    lat, lon, alt = pymap3d.ned2geodetic(30.0, 40.0, -12.0, 47.397742, 8.545594, 488.0)
+    lat, lon, _ = pymap3d.ned2geodetic(30.0, 40.0, -12.0, 47.397742, 8.545594, 488.0)
     assert gpi.lat == round(lat * 1e7) and gpi.lon == round(lon * 1e7)
-    assert gpi.alt == pytest.approx(500_000, abs=2) and gpi.relative_alt == pytest.approx(12_000, abs=2)
+    assert gpi.alt == pytest.approx(500_000, abs=2)
+    assert gpi.relative_alt == pytest.approx(12_000, abs=2)
     assert (gpi.vx, gpi.vy, gpi.vz) == (200, 100, 50)
     assert gpi.hdg == 9000  # nose east
     att = tb.attitude(now)
@@ -218,8 +220,8 @@ def test_every_message_type_roundtrips_through_pymavlink(sim) -> None:
 # -- generic commands and small protocols ------------------------------------------------------
 def test_command_addressing(sim) -> None:
     ack = sim.command(31000)  # unknown command
-    assert (ack.result, ack.command, ack.target_system, ack.target_component) == (UNSUPPORTED, 31000,
-                                                                                 245, 190)
+    fields = (ack.result, ack.command, ack.target_system, ack.target_component)
+    assert fields == (UNSUPPORTED, 31000, 245, 190)
     assert sim.command(31000, target=(0, 0)).result == UNSUPPORTED  # broadcast accepted too
     other = M.MAVLink_command_long_message(2, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, *[0] * 6)
     assert sim.send(other) == []
@@ -286,14 +288,15 @@ def test_flight_termination_and_reboot(sim) -> None:
     assert not sim.target.motors_on[0]
     hb = sim.heartbeat()
     # MAVLink numbers FLIGHT_TERMINATION 8 and POWEROFF 7 (px4-mavlink.md has them swapped).
-    assert (hb.custom_mode, hb.system_status) == (655360, M.MAV_STATE_FLIGHT_TERMINATION) == (655360, 8)
+    assert M.MAV_STATE_FLIGHT_TERMINATION == 8
+    assert (hb.custom_mode, hb.system_status) == (655360, M.MAV_STATE_FLIGHT_TERMINATION)
     sim.step(3.0)
     assert sim.pos_ned[2] == 0.0  # fell
     sim.ap.disarm(sim.now, forced=True)
     assert sim.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1).result == ACCEPTED
     rebooted_at = sim.now
     out = sim.step(0.5)
-    hb = [m for m in out if m.get_type() == "HEARTBEAT"][0]
+    hb = next(m for m in out if m.get_type() == "HEARTBEAT")
     assert (hb.custom_mode, hb.system_status) == (50593792, 3)
     assert sim.of_type("ATTITUDE")[-1].time_boot_ms == pytest.approx((sim.now - rebooted_at) * 1e3)
     assert not sim.ap.ekf_valid
