@@ -1,9 +1,6 @@
-"""Failure injection: what can go wrong with a simulated vehicle, and the ``--fail`` spelling.
+"""Failure injection: what can go wrong with a simulated vehicle.
 
-``--fail`` spec grammar (one failure per flag): ``INSTANCE:KIND[=VALUE]@TIME[s]`` with INSTANCE
-the 0-based vehicle index and TIME simulation seconds, e.g. ``3:kill@21s``,
-``0:link-loss=0.3@10``, ``1:link-delay=0.25@5s``, ``2:link-cut@30``, ``2:link-ok@40``,
-``0:battery=0.1@12``.
+The command-line spelling (``--fail 3:kill@21s``) is parsed by `sim_bridge.failures`.
 
 Kinds:
 - ``kill``: motors off for good (the vehicle falls) and its link goes silent;
@@ -15,7 +12,6 @@ Kinds:
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from enum import Enum
 
@@ -49,45 +45,3 @@ class Failure:
             raise FailureSpecError(f"{self.kind.value} needs a value in 0..1, got {self.value}")
         if self.kind == FailureKind.LINK_DELAY and self.value < 0.0:
             raise FailureSpecError(f"link-delay needs a value >= 0 s, got {self.value}")
-
-
-@dataclass(frozen=True)
-class ScheduledFailure:
-    """A failure of vehicle ``instance`` (0-based) at simulation time ``at_s``."""
-
-    instance: int
-    at_s: float
-    failure: Failure
-
-
-_SPEC = re.compile(
-    r"^\s*(?P<inst>\d+)\s*:\s*(?P<kind>[a-z-]+)\s*(?:=\s*(?P<value>[-+0-9.eE]+))?\s*"
-    r"@\s*(?P<at>[0-9.eE+]+)\s*s?\s*$"
-)
-
-
-def parse_failure_spec(spec: str) -> ScheduledFailure:
-    """Parse ``INSTANCE:KIND[=VALUE]@TIME[s]`` (see the module docstring)."""
-    match = _SPEC.match(spec)
-    if match is None:
-        raise FailureSpecError(
-            f"bad failure spec {spec!r}: expected INSTANCE:KIND[=VALUE]@TIMEs, e.g. 3:kill@21s"
-        )
-    try:
-        kind = FailureKind(match["kind"])
-    except ValueError:
-        kinds = ", ".join(k.value for k in FailureKind)
-        raise FailureSpecError(
-            f"bad failure kind {match['kind']!r} in {spec!r} ({kinds})"
-        ) from None
-    raw = match["value"]
-    if kind in _NEEDS_VALUE and raw is None:
-        raise FailureSpecError(f"{kind.value} needs a value in {spec!r}, e.g. {kind.value}=0.5")
-    if kind not in _NEEDS_VALUE and raw is not None:
-        raise FailureSpecError(f"{kind.value} takes no value in {spec!r}")
-    try:
-        value = float(raw) if raw is not None else 0.0
-        at_s = float(match["at"])
-    except ValueError:
-        raise FailureSpecError(f"bad number in failure spec {spec!r}") from None
-    return ScheduledFailure(int(match["inst"]), at_s, Failure(kind, value))

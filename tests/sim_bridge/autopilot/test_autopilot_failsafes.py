@@ -11,8 +11,6 @@ from sim_bridge.autopilot.battery import Battery
 from sim_bridge.autopilot.failures import (
     Failure,
     FailureKind,
-    FailureSpecError,
-    parse_failure_spec,
 )
 
 M = mavlink
@@ -211,14 +209,3 @@ def test_scheduled_failures(sim) -> None:
     assert sim.send(M.MAVLink_ping_message(1, 1, 0, 0)) == []
 
 
-def test_parse_failure_spec() -> None:
-    f = parse_failure_spec("3:kill@21s")
-    assert (f.instance, f.at_s, f.failure.kind) == (3, 21.0, FailureKind.KILL)
-    f = parse_failure_spec("0:link-loss=0.3@10")
-    assert (f.failure.kind, f.failure.value, f.at_s) == (FailureKind.LINK_LOSS, 0.3, 10.0)
-    assert parse_failure_spec("1:link-delay=0.25@5.5s").failure.value == 0.25
-    assert parse_failure_spec("2:battery=0.1@12").failure.kind == FailureKind.BATTERY
-    for bad in ("kill@3", "1:explode@3", "1:kill=2@3", "1:link-loss@3", "1:link-loss=1.5@3",
-                "1:kill"):
-        with pytest.raises(FailureSpecError):
-            parse_failure_spec(bad)
