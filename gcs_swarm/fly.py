@@ -1,34 +1,42 @@
 """`gcs-swarm fly`: the asyncio adapter around the sans-IO `CoordinatorSession`.
 
-One TaskGroup owns the control loop and the GCS heartbeat; links deliver frames from their
-event-loop callbacks. Time is a `MissionClock` (monotonic wall time x speed-up), so under a
-simulator running ``--speed K`` the coordinator runs on the same scaled time.
-
-Status (unfinished, see the report of issue 4): flies vehicles reached with ``--connect``
-URLs; starting the built-in simulator when no URL is given is not wired yet; the live
-terminal view and plots are not written yet.
+One TaskGroup owns the control loop, the GCS heartbeat and the terminal view; links deliver
+frames from their event-loop callbacks. Without connection URLs (``--connect`` or the
+mission's ``connections:``) the built-in simulator (`sim-bridge`, a child process) flies the
+mission's vehicles from their start positions, on the mission origin (or PX4's default one),
+at ``--speed K``, and is stopped whatever happens. Time is a `MissionClock` (monotonic wall
+time x K), so under the simulator's speed-up the coordinator runs on the same scaled time.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
-import csv
-import json
+import dataclasses
 import signal
-import sys
 import time
-from collections.abc import Hashable
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from gcs_swarm.coordinator.phases import PhaseConfig
 from gcs_swarm.coordinator.session import GCS_COMPONENT_ID, GCS_SYSTEM_ID, CoordinatorSession
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED, MissionError
 from gcs_swarm.mavlink import Frame, Link, LinkError, Packer, SigningKey, TlogWriter, make_link
 from gcs_swarm.mavlink.dialect import mavlink2
+from gcs_swarm.mission.domain import Mission
 from gcs_swarm.mission.loader import load_mission
 from gcs_swarm.vehicles.proxy import CONSUMED_MESSAGE_IDS, HEARTBEAT
+from gcs_swarm.vehicles.simulator import (
+    PX4_DEFAULT_ORIGIN,
+    BuiltinSimulator,
+    SimPorts,
+    SimSpec,
+    SimulatorError,
+)
 
 COMMAND_ACK, PARAM_VALUE = 77, 22
 WANTED_IDS = CONSUMED_MESSAGE_IDS | {COMMAND_ACK, PARAM_VALUE}
@@ -36,6 +44,7 @@ WANTED_IDS = CONSUMED_MESSAGE_IDS | {COMMAND_ACK, PARAM_VALUE}
 STREAM_RATES_HZ = {32: 30.0, 1: 2.0, 245: 2.0, 30: 10.0, 242: 0.5, 49: 0.5}
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 NAN = float("nan")
+VIEW_PERIOD_S = 0.25  # wall seconds between terminal view refreshes
 
 
 @dataclass
@@ -72,8 +81,9 @@ class FlyApp:
         self.packer = Packer(GCS_SYSTEM_ID, GCS_COMPONENT_ID, signing_key=signing_key)
         self.route: dict[int, Link] = {}
         self._streams_requested: set[int] = set()
+        self._opened = False
 
-    def _frame_handler(self, index: int):  # type: ignore[no-untyped-def]
+    def _frame_handler(self, index: int) -> Callable[[Frame], None]:
         def on_frame(frame: Frame) -> None:
             if frame.msg is None:
                 return
@@ -104,26 +114,45 @@ class FlyApp:
                     sid, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id), 1e6 / rate,
                     NAN, NAN, NAN, NAN, 0.0))
 
-    async def run(self, stop: asyncio.Event) -> int:
+    async def open(self) -> None:
+        """Open (bind/connect) every link; LinkError says which URL failed."""
         for link in self.links:
             await link.open()
+        self._opened = True
+
+    async def close(self) -> None:
+        for link in self.links:
+            await link.close()
+
+    async def run(self, stop: asyncio.Event,
+                  view: Callable[[], None] | None = None) -> int:
+        """Fly until the session is finished; ``view`` is called every VIEW_PERIOD_S."""
+        if not self._opened:
+            await self.open()
         try:
             async with asyncio.TaskGroup() as tg:
-                tg.create_task(self._heartbeat(stop))
+                tg.create_task(self._heartbeat())
                 tg.create_task(self._control(stop))
+                if view is not None:
+                    tg.create_task(self._view(view))
         finally:
-            for link in self.links:
-                await link.close()
+            await self.close()
         code = self.session.phases.exit_code
         return EXIT_NOT_COMPLETED if code is None else code
 
-    async def _heartbeat(self, stop: asyncio.Event) -> None:
+    async def _heartbeat(self) -> None:
         hb = mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)  # GCS, AUTOPILOT_INVALID
         while not self.session.finished:
             raw = self.packer.pack(hb)
             for link in self.links:
                 link.send(raw)
             await asyncio.sleep(self.clock.wall_s(1.0))
+
+    async def _view(self, view: Callable[[], None]) -> None:
+        while not self.session.finished:
+            view()
+            await asyncio.sleep(VIEW_PERIOD_S)
+        view()
 
     async def _control(self, stop: asyncio.Event) -> None:
         dt = 1.0 / self.session.mission.control.rate_hz
@@ -142,79 +171,164 @@ class FlyApp:
             await asyncio.sleep(max(delay, 0.0))
 
 
-def write_fly_outputs(out: Path, session: CoordinatorSession) -> None:
-    """trajectory.csv (telemetry, mission frame) and summary.json of a run."""
-    out.mkdir(parents=True, exist_ok=True)
-    with (out / "trajectory.csv").open("w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["t", "vehicle", "x", "y", "z", "vx", "vy", "vz"])
-        for r in session.stats.rows:
-            w.writerow([f"{r.t_s:.3f}", r.sys_id, *(f"{v:.4f}" for v in r.pos_m),
-                        *(f"{v:.4f}" for v in r.vel_m_s)])
-    ph = session.phases
-    last = session.stats.last_command
-    summary = {
-        "mission": session.mission.name,
-        "vehicles": session.mission.vehicles.count,
-        "completed": ph.completed and ph.exit_code == 0,
-        "duration_s": ph.task_time_s(ph.phase_since_s),
-        "vehicles_lost": ph.lost_ids,
-        "final_cvt_error_m": None if last is None else last.cvt_error_m(),
+def write_fly_outputs(out: Path, session: CoordinatorSession, *,
+                      extra: dict[str, Any] | None = None, plots: bool = True) -> dict[str, Any]:
+    """summary.json, trajectory.csv (telemetry, mission frame, task time) and the plots of
+    `simulate`, through the shared output code; returns the summary."""
+    from gcs_swarm.coordinator.record import final_centroids, session_track
+    from gcs_swarm.output.files import write_summary, write_trajectory
+    from gcs_swarm.output.metrics import Track
+
+    mission, ph = session.mission, session.phases
+    completed = ph.completed and ph.exit_code == 0
+    sep = session.stats.min_separation_m
+    more: dict[str, Any] = {
+        "exit_code": EXIT_NOT_COMPLETED if ph.exit_code is None else ph.exit_code,
+        "setpoint_form": session.loop.form,
+        "min_separation_flight_m": sep if np.isfinite(sep) else None,
+        "vehicles_dropped": ph.lost_ids,
         "events": [f"{e.t_s:.2f} {e.phase.value} {e.level}: {e.text}" for e in ph.events],
+        **(extra or {}),
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    out.mkdir(parents=True, exist_ok=True)
+    track = session_track(session)
+    if track is None:  # the task never ran: the contract's fields, nothing to plot
+        n = mission.vehicles.count
+        summary = {"mission": mission.name, "vehicles": n, "completed": False,
+                   "duration_s": 0.0, "coverage_fraction": 0.0, "min_separation_m": None,
+                   "max_speed_mps": None, "vehicles_lost": list(range(1, n + 1)),
+                   "final_cvt_error_m": None, **more}
+        write_summary(out, summary)
+        write_trajectory(out, Track(np.zeros(0), np.zeros((0, n, 3)), np.zeros((0, n, 3)),
+                                    np.zeros((0, n), dtype=bool)))
+        return summary
+    from gcs_swarm.output.report import summarise, write_outputs  # matplotlib: load on use
+
+    motion = session.loop.motion
+    summary = summarise(mission, motion, track, final_centroids(session),
+                        completed=completed, extra=more)
+    if plots:
+        write_outputs(out, mission, motion, track, summary)
+    else:
+        write_summary(out, summary)
+        write_trajectory(out, track)
+    return summary
+
+
+@dataclass(frozen=True)
+class FlyPlan:
+    """Everything `run_fly` decided before flying."""
+
+    mission: Mission
+    urls: list[str]
+    simulator: SimSpec | None
+    signing_key: SigningKey | None
+    speed: float
+    out: Path
+
+
+def plan_fly(args: argparse.Namespace, mission: Mission) -> FlyPlan:
+    """Resolve URLs, the built-in simulator, key and speed; ValueError for bad values.
+
+    Optional attributes used by tests and scripts (no CLI flags): ``sim_ports``
+    (api_port_base, remote_port_base) of the built-in simulator.
+    """
+    key = SigningKey.from_hex(args.signing_key) if getattr(args, "signing_key", None) else None
+    speed = float(getattr(args, "speed", 1.0) or 1.0)
+    if not (speed > 0 and np.isfinite(speed)):
+        raise ValueError(f"--speed must be a positive number, got {speed}")
+    out = Path(getattr(args, "out", None) or ".")
+    urls = list(getattr(args, "connect", None) or mission.connections)
+    sim = None
+    if not urls:
+        origin = mission.origin or PX4_DEFAULT_ORIGIN
+        mission = dataclasses.replace(mission, origin=origin)
+        ports = SimPorts(*getattr(args, "sim_ports", None) or (14580, 14540))
+        sim = SimSpec(np.asarray(mission.vehicles.initial_positions_m, dtype=float), origin,
+                      speed=speed, ports=ports, seed=mission.seed,
+                      signing_key_hex=getattr(args, "signing_key", None))
+        urls = ports.listen_urls(mission.vehicles.count)
+    return FlyPlan(mission, urls, sim, key, speed, out)
 
 
 def run_fly(args: argparse.Namespace) -> int:
     """`gcs-swarm fly MISSION [--out DIR] [--connect URL ...] [--speed K] [--signing-key HEX]
-    [--quiet]`; returns DESIGN.md's exit code."""
-    err = sys.stderr
+    [--quiet]`; returns DESIGN.md's exit code.
+
+    Optional attributes (tests, scripts): ``sim_ports`` (see `plan_fly`),
+    ``connect_timeout_s`` (mission seconds to wait for the vehicles, default 30).
+    """
+    from rich.console import Console
+    from rich.markup import escape
+
+    from gcs_swarm.coordinator.view import FlyView
+
+    err = Console(stderr=True, highlight=False, soft_wrap=True)
+
+    def fail(text: str, code: int) -> int:
+        err.print(f"[red]error:[/red] {escape(text)}")
+        return code
+
     try:
         mission = load_mission(args.mission)
     except MissionError as exc:
-        err.write(f"error: {exc}\n")
-        return EXIT_BAD_INPUT
-    urls = list(getattr(args, "connect", None) or mission.connections)
-    if not urls:
-        err.write("error: no --connect URL and no connections in the mission: starting the "
-                  "built-in simulator from fly is not implemented yet; run `sim-bridge` and "
-                  "pass --connect udpin://0.0.0.0:14540\n")
-        return EXIT_BAD_INPUT
-    key = None
-    try:
-        if getattr(args, "signing_key", None):
-            key = SigningKey.from_hex(args.signing_key)
-        speed = float(getattr(args, "speed", 1.0) or 1.0)
-        if speed <= 0:
-            raise ValueError("--speed must be positive")
-        out = Path(getattr(args, "out", None) or ".")
-        out.mkdir(parents=True, exist_ok=True)
-        session = CoordinatorSession(mission, config=PhaseConfig())
-        clock = MissionClock(speed)
-        tlog = TlogWriter(out / "flight.tlog")
-        app = FlyApp(session, urls, clock, tlog, key)
-    except (ValueError, OSError, NotImplementedError) as exc:
-        err.write(f"error: {exc}\n")
-        return EXIT_BAD_INPUT
+        return fail(str(exc), EXIT_BAD_INPUT)
     quiet = bool(getattr(args, "quiet", False))
+    try:
+        plan = plan_fly(args, mission)
+        plan.out.mkdir(parents=True, exist_ok=True)
+        config = PhaseConfig(connect_timeout_s=float(
+            getattr(args, "connect_timeout_s", None) or PhaseConfig.connect_timeout_s))
+        n = plan.mission.vehicles.count
+        session = CoordinatorSession(
+            plan.mission, config=config,
+            expected_ids=list(range(1, n + 1)) if plan.simulator else None,
+            inject_failures=plan.simulator is not None)
+        clock = MissionClock(plan.speed)
+        tlog = TlogWriter(plan.out / "flight.tlog")
+        app = FlyApp(session, plan.urls, clock, tlog, plan.signing_key)
+    except (ValueError, OSError, NotImplementedError, LinkError) as exc:
+        return fail(str(exc), EXIT_BAD_INPUT)
+    view = FlyView(session, clock.now_s, Console(quiet=quiet), live=not quiet)
+    if plan.simulator is not None:
+        view.say(f"starting the built-in simulator: {n} vehicles at {plan.speed:g}x, origin "
+                 f"({plan.simulator.origin.lat_deg:.6f}, {plan.simulator.origin.lon_deg:.6f}, "
+                 f"{plan.simulator.origin.alt_m:g} m)")
+
+    wall0 = time.monotonic()
 
     async def main() -> int:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
-        clock.start()
-        return await app.run(stop)
+        await app.open()  # bind before the vehicles start talking
+        sim = BuiltinSimulator(plan.simulator, plan.out) if plan.simulator else None
+        try:
+            if sim is not None:
+                try:
+                    await sim.start()
+                except BaseException:
+                    await app.close()
+                    raise
+            clock.start()
+            with view:
+                return await app.run(stop, view.refresh)
+        finally:
+            if sim is not None:
+                await sim.stop()
 
     try:
         code = asyncio.run(main())
     except LinkError as exc:
-        err.write(f"error: {exc}\n")
-        return EXIT_BAD_INPUT
-    finally:
         tlog.close()
-    write_fly_outputs(out, session)
-    if not quiet:
-        for e in session.phases.events:
-            print(f"{e.t_s:8.2f} s  {e.phase.value:<9} {e.text}")
+        return fail(str(exc), EXIT_BAD_INPUT)
+    except SimulatorError as exc:
+        tlog.close()
+        return fail(str(exc), EXIT_NOT_COMPLETED)
+    tlog.close()
+    extra = {"speed": plan.speed, "simulator": plan.simulator is not None,
+             "wall_time_s": round(time.monotonic() - wall0, 3)}
+    summary = write_fly_outputs(plan.out, session, extra=extra)
+    view.final(summary, plan.out)
     return code

@@ -122,6 +122,7 @@ class MissionPhases:
         self.completed = False
         self._aborting = False
         self._cvt_error_m = math.inf
+        self._last_s = start_s
         n = mission.vehicles.count
         self.quorum = n if self.config.quorum is None else min(self.config.quorum, n)
         self._log(start_s, "info", f"waiting for {n} vehicles (quorum {self.quorum})")
@@ -168,10 +169,16 @@ class MissionPhases:
         """The control tick's mean |C_Vi - p_i| (decides when JOIN is over)."""
         self._cvt_error_m = cvt_error_m
 
+    def note(self, text: str, level: Literal["info", "warning", "error"] = "info") -> None:
+        """Log an event from outside the machine (the session, the app) at the last step's
+        time."""
+        self._log(self._last_s, level, text)
+
     # ---- stepping ----------------------------------------------------------------------
 
     def step(self, now_s: float) -> None:
         """Advance the phase machine to ``now_s`` (mission clock)."""
+        self._last_s = now_s
         self.fleet.poll(now_s)
         if self.finished:
             return

@@ -8,13 +8,15 @@ and owns the clock.
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
-from gcs_swarm.mavlink.dialect import MAVLinkMessage
+from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 from gcs_swarm.mission.domain import Mission
 from gcs_swarm.vehicles.fleet import Fleet, Outgoing
 from gcs_swarm.vehicles.setpoints import (
@@ -30,6 +32,11 @@ from .phases import MissionPhases, Phase, PhaseConfig
 FloatArray = NDArray[np.float64]
 GCS_SYSTEM_ID = 245  # MAVSDK's own GCS id: PX4 and MAVSDK-based tools accept it
 GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
+MAV_CMD_INJECT_FAILURE = 420
+FAILURE_UNIT_MOTOR, FAILURE_UNIT_MAVLINK_SIGNAL, FAILURE_TYPE_OFF = 101, 105, 1
+MAV_PARAM_TYPE_INT32 = 6
+#: SYS_FAILURE_EN is set this long (task s) before a scheduled failure
+FAILURE_ARM_LEAD_S = 2.0
 
 
 @dataclass
@@ -49,6 +56,8 @@ class SessionStats:
     ticks: int = 0
     setpoints: int = 0
     last_command: TickCommand | None = None
+    #: smallest distance between two partition members over JOIN and RUN, m (telemetry)
+    min_separation_m: float = float("inf")
     rows: list[LogRow] = field(default_factory=list)
 
 
@@ -57,8 +66,15 @@ class CoordinatorSession:
 
     def __init__(self, mission: Mission, *, config: PhaseConfig | None = None,
                  own_system: int = GCS_SYSTEM_ID, own_component: int = GCS_COMPONENT_ID,
-                 expected_ids: list[int] | None = None, start_s: float = 0.0) -> None:
+                 expected_ids: list[int] | None = None, start_s: float = 0.0,
+                 inject_failures: bool = False) -> None:
+        """``inject_failures``: the vehicles are simulated; kill the mission's ``failures:``
+        at their task times with MAV_CMD_INJECT_FAILURE (motors off, then MAVLink silent).
+        Never set this for real vehicles."""
         self.mission = mission
+        self._failures = (sorted((f.at_s, f.vehicle_index + 1) for f in mission.failures)
+                          if inject_failures else [])
+        self._failures_enabled: set[int] = set()
         self.fleet = Fleet(own_system, own_component, mission.origin, expected_ids=expected_ids)
         self.phases = MissionPhases(mission, self.fleet, config, start_s=start_s)
         self.loop = ControlLoop(mission)
@@ -73,6 +89,8 @@ class CoordinatorSession:
         """Advance phases, compute the control, and return everything to send now."""
         phases = self.phases
         phases.step(now_s)
+        if self._failures and phases.phase is Phase.RUN:
+            self._inject_failures(phases.task_time_s(now_s))
         stream = phases.stream_ids()
         if stream:
             self._stream(now_s, stream)
@@ -88,6 +106,30 @@ class CoordinatorSession:
         """The mission is DONE or ABORTED."""
         return self.phases.finished
 
+    def _inject_failures(self, t_task_s: float) -> None:
+        """Scheduled simulated failures whose task time has come (see ``__init__``)."""
+        fleet = self.fleet
+        for at_s, sid in self._failures:
+            v = fleet.vehicles.get(sid)
+            if v is None or sid in self._failures_enabled or t_task_s < at_s - FAILURE_ARM_LEAD_S:
+                continue
+            self._failures_enabled.add(sid)
+            value = struct.unpack("<f", struct.pack("<i", 1))[0]  # byte-wise INT32 (PX4)
+            fleet.send(sid, mavlink2.MAVLink_param_set_message(
+                sid, 1, b"SYS_FAILURE_EN", value, MAV_PARAM_TYPE_INT32))
+        due = [(at_s, sid) for at_s, sid in self._failures if t_task_s >= at_s]
+        for at_s, sid in due:
+            self._failures.remove((at_s, sid))
+            v = fleet.vehicles.get(sid)
+            if v is None:
+                continue
+            self.phases.note(f"injecting the mission's failure: vehicle {sid} killed at task "
+                             f"time {at_s:g} s", "warning")
+            for unit in (FAILURE_UNIT_MOTOR, FAILURE_UNIT_MAVLINK_SIGNAL):
+                fleet.send(sid, mavlink2.MAVLink_command_long_message(
+                    sid, 1, MAV_CMD_INJECT_FAILURE, 0, float(unit), float(FAILURE_TYPE_OFF),
+                    0.0, 0.0, 0.0, 0.0, 0.0))
+
     def _stream(self, now_s: float, stream: list[int]) -> None:
         phases, fleet = self.phases, self.fleet
         t_task = phases.task_time_s(now_s)
@@ -97,6 +139,10 @@ class CoordinatorSession:
             pos = {i: fleet.vehicles[i].pos_enu_m for i in members}
             cmd = self.loop.tick(t_task, {i: p for i, p in pos.items() if p is not None})
             self.stats.last_command = cmd
+            if len(cmd.sys_ids) >= 2:
+                d, _ = cKDTree(cmd.pos_m).query(cmd.pos_m, k=2)
+                self.stats.min_separation_m = min(self.stats.min_separation_m,
+                                                  float(d[:, 1].min()))
             phases.note_cvt_error(cmd.cvt_error_m())
             for row, sid in enumerate(cmd.sys_ids):
                 target = None if cmd.target_m is None else cmd.target_m[row]
