@@ -27,20 +27,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim_bridge.flight.dynamics import validate_rates
 from sim_bridge.flight.mixer import XMixer
 from sim_bridge.flight.params import GRAVITY_M_S2, VehicleParams
 from sim_bridge.flight.rotation import (
     clamp,
-    cross3,
+    quat_conj_multiply,
     quat_from_euler,
-    quat_multiply,
-    quat_to_rotmat,
+    rotmat_flat,
     wrap_angle,
 )
 from sim_bridge.flight.sliding_mode import SlidingModeGains, sliding_mode_accel
 from sim_bridge.flight.types import BoolArray, ControlTarget, FleetState, FloatArray
-
-_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def _vec3(x: tuple[float, float, float] | FloatArray) -> FloatArray:
@@ -116,6 +114,11 @@ class ControlLimits:
         object.__setattr__(self, "rate_max_rad_s", _vec3(self.rate_max_rad_s))
 
 
+def _fmax(col: FloatArray) -> float:
+    """Largest non-NaN value of a 1-D array; NaN only if every entry is NaN."""
+    return float(np.fmax.reduce(col))
+
+
 def _limit_xy_norm(vec: FloatArray, max_norm: float) -> FloatArray:
     """Scale the horizontal part of (N,3) vectors down to at most max_norm (in place)."""
     norm = np.hypot(vec[:, 0], vec[:, 1])
@@ -128,8 +131,12 @@ class FlightController:
     """The cascade of the module docstring for N vehicles sharing one VehicleParams.
 
     ``compute(state, target, dt_s)`` returns (N,4) rotor thrust commands [N] in the mixer's
-    rotor order; call it once per control period dt_s [s]. ``limits`` may be replaced at any
-    time (the autopilot lowers them, e.g. for take-off and landing speeds).
+    rotor order; call it once per control period dt_s [s] (1 / ``control_rate_hz``). As in PX4,
+    the attitude and rate loops run on every call and the position/velocity loops (steps 1-3)
+    on every ``control_rate_hz / position_rate_hz``-th call, over the time since their last run;
+    in between, the attitude loop tracks the held attitude setpoint and projects the held force
+    on the current body z. A change of a vehicle's mode or motors runs the position loop at once.
+    ``limits`` may be replaced at any time (the autopilot lowers them for take-off and landing).
     """
 
     def __init__(
@@ -140,28 +147,54 @@ class FlightController:
         gains: ControllerGains | None = None,
         smc: SlidingModeGains | None = None,
         limits: ControlLimits | None = None,
+        control_rate_hz: float = 250.0,
+        position_rate_hz: float = 50.0,
     ) -> None:
+        validate_rates(control_rate_hz, position_rate_hz)
         self.params = params
         self.n = n
         self.gains = gains if gains is not None else ControllerGains()
         self.smc = smc if smc is not None else SlidingModeGains()
         self.limits = limits if limits is not None else ControlLimits()
         self.mixer = XMixer(params)
+        self.control_rate_hz = float(control_rate_hz)
+        self.position_rate_hz = float(position_rate_hz)
+        self.position_every = round(control_rate_hz / position_rate_hz)
         self._inertia = np.asarray(params.inertia_kg_m2)
+        ix, iy, iz = (float(v) for v in self._inertia)
+        # (omega omega^T).ravel() @ _gyro = omega x (I omega) for the diagonal inertia.
+        self._gyro = np.zeros((9, 3))
+        self._gyro[5, 0], self._gyro[6, 1], self._gyro[1, 2] = iz - iy, ix - iz, iy - ix
+        self._att_gain_pos = 2.0 * self.gains.att_p
+        self._att_gain_neg = -2.0 * self.gains.att_p
         self._vel_int = np.zeros((n, 3))
         self._rate_int = np.zeros((n, 3))
         self._acc_est = np.zeros((n, 3))
         self._vel_prev = np.full((n, 3), np.nan)
         self._yaw_sp = np.full(n, np.nan)
+        self._all_pos_mode = np.ones(n, dtype=bool)
+        # Held outputs of the position loop and its schedule.
+        self._force_sp_n = np.zeros((n, 3))
+        self._q_pos_sp = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        self._yaw_rate_ff = np.zeros(n)
+        self._yaw_ff_active = False
+        self._since_pos_s = 0.0
+        self._calls = 0
+        self._pos_due = True
+        self._last_pos_mode: BoolArray | None = None
+        self._last_motors_on: BoolArray | None = None
         # Last outputs, for telemetry (ATTITUDE_TARGET) and tests.
-        self.attitude_sp_quat_wxyz = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        self.attitude_sp_quat_wxyz = self._q_pos_sp.copy()
         self.rate_sp_body_rad_s = np.zeros((n, 3))
         self.thrust_sp_n = np.zeros(n)
         self.acc_sp_enu_m_s2 = np.zeros((n, 3))
 
     def reset(self, mask: BoolArray) -> None:
         """Clear integrators and the held yaw of the masked vehicles (on arm/disarm)."""
-        m = np.broadcast_to(np.asarray(mask, dtype=bool), (self.n,))
+        self._clear(np.broadcast_to(np.asarray(mask, dtype=bool), (self.n,)))
+        self._pos_due = True
+
+    def _clear(self, m: BoolArray) -> None:
         self._vel_int[m] = 0.0
         self._rate_int[m] = 0.0
         self._acc_est[m] = 0.0
@@ -183,29 +216,46 @@ class FlightController:
         if not dt_s > 0:
             raise ValueError(f"dt_s must be positive, got {dt_s}")
         p, lim = self.params, self.limits
-        rot = quat_to_rotmat(state.quat_wxyz)
-        body_z = rot[:, :, 2]
-        yaw_now = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])
-        self._yaw_sp = np.where(np.isnan(self._yaw_sp), yaw_now, self._yaw_sp)
-        self._update_accel_estimate(state.vel_enu_m_s, dt_s)
+        motors_on = target.motors_on
+        all_on = bool(motors_on.all())
+        if not all_on and not motors_on.any():
+            return self._all_off()
+        if all_on:
+            if self._last_motors_on is not None:
+                self._pos_due = True
+                self._last_motors_on = None
+        elif self._last_motors_on is None or not np.array_equal(motors_on, self._last_motors_on):
+            self._pos_due = True
+            self._last_motors_on = motors_on.copy()
 
         # A target level is "requested" when its first component is finite.
-        rate_mode = np.isfinite(target.body_rate_rad_s[:, 0])
-        att_mode = np.isfinite(target.attitude_quat_wxyz[:, 0])
-        any_att = bool(att_mode.any())
-        any_rate = bool(rate_mode.any())
-        pos_mode = ~(att_mode | rate_mode) if (any_att or any_rate) else np.ones(self.n, bool)
+        any_att = not math.isnan(_fmax(target.attitude_quat_wxyz[:, 0]))
+        any_rate = not math.isnan(_fmax(target.body_rate_rad_s[:, 0]))
+        if any_att or any_rate:
+            rate_mode = np.isfinite(target.body_rate_rad_s[:, 0])
+            att_mode = np.isfinite(target.attitude_quat_wxyz[:, 0])
+            pos_mode = ~(att_mode | rate_mode)
+            last = self._last_pos_mode
+            if last is None or not np.array_equal(last, pos_mode):
+                self._pos_due = True
+                self._last_pos_mode = pos_mode
+        else:
+            pos_mode = self._all_pos_mode
+            if self._last_pos_mode is not None:
+                self._pos_due = True
+                self._last_pos_mode = None
 
-        # --- translational loops -> force, attitude and thrust setpoints ---------------------
-        acc_sp = self._acceleration_setpoint(state, target, dt_s, pos_mode)
-        if extra_acc_enu_m_s2 is not None:
-            acc_sp = acc_sp + extra_acc_enu_m_s2
-        self.acc_sp_enu_m_s2 = acc_sp
-        force = self._limit_force(acc_sp) * p.mass_kg
-        thrust = (force * body_z).sum(axis=1)
-        yaw_sp, yaw_rate_ff = self._yaw_setpoint(target, dt_s, pos_mode, yaw_now)
-        q_sp = self._attitude_from_force(force, yaw_sp)
+        quat = state.quat_wxyz
+        rot = rotmat_flat(quat)  # (N,9) row-major
+        self._since_pos_s += dt_s
+        self._calls += 1
+        if self._pos_due or self._calls >= self.position_every:
+            self._position_loop(state, target, rot, pos_mode, extra_acc_enu_m_s2)
 
+        # --- thrust along the current body z, attitude setpoint ------------------------------
+        force = self._force_sp_n
+        thrust = (force * rot[:, 2::3]).sum(axis=1)
+        q_sp = self._q_pos_sp
         if any_att or any_rate:
             thrust_norm = np.where(
                 np.isfinite(target.thrust_norm), target.thrust_norm, p.hover_thrust_norm
@@ -219,11 +269,12 @@ class FlightController:
         thrust = clamp(thrust, lim.thrust_min_norm * p.thrust_max_n, p.thrust_max_n)
 
         # --- attitude P -> body rates ---------------------------------------------------------
-        q_err = quat_multiply(state.quat_wxyz * _CONJ, q_sp)
-        gain = np.where(q_err[:, :1] < 0.0, -2.0, 2.0) * self.gains.att_p
+        q_err = quat_conj_multiply(quat, q_sp)
+        gain = np.where(q_err[:, :1] < 0.0, self._att_gain_neg, self._att_gain_pos)
         rate_sp = gain * q_err[:, 1:]
-        # Yaw-rate feed-forward about world z, expressed in the body frame (row 2 of R).
-        rate_sp += rot[:, 2, :] * yaw_rate_ff[:, None]
+        if self._yaw_ff_active:
+            # Yaw-rate feed-forward about world z, expressed in the body frame (row 2 of R).
+            rate_sp += rot[:, 6:9] * self._yaw_rate_ff[:, None]
         if any_rate:
             # Body rates alone replace the attitude loop; with an attitude they feed forward.
             body_rate = np.where(rate_mode[:, None], target.body_rate_rad_s, 0.0)
@@ -234,9 +285,9 @@ class FlightController:
         torque = self._rate_control(state.omega_body_rad_s, rate_sp, dt_s)
         rotor = self.mixer.mix(thrust, torque)
 
-        off = ~np.asarray(target.motors_on, dtype=bool)
-        if off.any():
-            self.reset(off)
+        if not all_on:
+            off = ~np.asarray(motors_on, dtype=bool)
+            self._clear(off)
             rotor[off] = 0.0
             thrust = np.where(off, 0.0, thrust)
         self.attitude_sp_quat_wxyz = q_sp
@@ -244,7 +295,42 @@ class FlightController:
         self.thrust_sp_n = thrust
         return rotor
 
+    def _all_off(self) -> FloatArray:
+        """Every vehicle's motors off: zero thrust, integrators and held yaw cleared."""
+        n = self.n
+        self._clear(np.ones(n, dtype=bool))
+        self._last_motors_on = np.zeros(n, dtype=bool)
+        self._pos_due = True
+        self.thrust_sp_n = np.zeros(n)
+        self.rate_sp_body_rad_s = np.zeros((n, 3))
+        return np.zeros((n, 4))
+
     # -- stages ----------------------------------------------------------------------------
+
+    def _position_loop(
+        self,
+        state: FleetState,
+        target: ControlTarget,
+        rot: FloatArray,
+        pos_mode: BoolArray,
+        extra_acc_enu_m_s2: FloatArray | None,
+    ) -> None:
+        """Steps 1-3 over the time since their last run: held force and attitude setpoints."""
+        dt_s = self._since_pos_s
+        self._since_pos_s = 0.0
+        self._calls = 0
+        self._pos_due = False
+        yaw_now = np.arctan2(rot[:, 3], rot[:, 0])
+        self._yaw_sp = np.where(np.isnan(self._yaw_sp), yaw_now, self._yaw_sp)
+        self._update_accel_estimate(state.vel_enu_m_s, dt_s)
+        acc_sp = self._acceleration_setpoint(state, target, dt_s, pos_mode)
+        if extra_acc_enu_m_s2 is not None:
+            acc_sp = acc_sp + extra_acc_enu_m_s2
+        self.acc_sp_enu_m_s2 = acc_sp
+        self._force_sp_n = self._limit_force(acc_sp) * self.params.mass_kg
+        yaw_sp, self._yaw_rate_ff = self._yaw_setpoint(target, dt_s, pos_mode, yaw_now)
+        self._yaw_ff_active = bool(self._yaw_rate_ff.any())
+        self._q_pos_sp = self._attitude_from_force(self._force_sp_n, yaw_sp)
 
     def _update_accel_estimate(self, vel: FloatArray, dt_s: float) -> None:
         fresh = np.isnan(self._vel_prev[:, 0])
@@ -336,16 +422,18 @@ class FlightController:
         g = self.gains
         err = rate_sp - omega
         rate_int = clamp(
-            self._rate_int + g.rate_i * err * dt_s, -g.rate_int_max_rad_s2, g.rate_int_max_rad_s2
+            self._rate_int + (g.rate_i * dt_s) * err, -g.rate_int_max_rad_s2,
+            g.rate_int_max_rad_s2,
         )
         # Freeze the axes the mixer could not deliver last time (anti-windup, as PX4).
-        limited = self.mixer.limited
-        self._rate_int = rate_int if limited.shape != rate_int.shape else np.where(
-            limited, self._rate_int, rate_int
-        )
-        ang_acc = g.rate_p * err + self._rate_int
-        iw = omega * self._inertia
-        return ang_acc * self._inertia + cross3(omega, iw)
+        mixer = self.mixer
+        if mixer.any_limited and mixer.limited.shape == rate_int.shape:
+            rate_int = np.where(mixer.limited, self._rate_int, rate_int)
+        self._rate_int = rate_int
+        ang_acc = g.rate_p * err + rate_int
+        n = len(omega)
+        gyro = (omega[:, :, None] * omega[:, None, :]).reshape(n, 9) @ self._gyro
+        return ang_acc * self._inertia + gyro
 
 
 def _limit_xy_norm_rows(vec: FloatArray, max_norm: FloatArray) -> FloatArray:

@@ -54,6 +54,9 @@ class XMixer:
         # Which body axes the last mix() could not deliver in full (roll, pitch, yaw), (N,3):
         # the rate controller stops integrating on them (PX4's saturation-based anti-windup).
         self.limited: BoolArray = np.zeros((0, 3), dtype=bool)
+        #: False when the last mix() delivered every axis in full (limited is all False).
+        self.any_limited = False
+        self._none_limited: BoolArray = np.zeros((0, 3), dtype=bool)
 
     def mix(self, thrust_n: FloatArray, torque_body_nm: FloatArray) -> FloatArray:
         """(N,4) rotor thrusts [N] in [0, rotor_thrust_max_n] for collective thrust (N,) [N] and
@@ -69,7 +72,11 @@ class XMixer:
         # Fast path: nothing saturates, the plain inverse is exact.
         u = torque_body_nm @ self._cols_torque + (thrust_n * 0.25)[:, None]
         if u.min() >= 0.0 and u.max() <= hi:
-            self.limited = np.zeros((len(u), 3), dtype=bool)
+            if len(self._none_limited) != len(u):
+                self._none_limited = np.zeros((len(u), 3), dtype=bool)
+                self._none_limited.flags.writeable = False
+            self.limited = self._none_limited
+            self.any_limited = False
             return u
         u_rp = torque_body_nm[:, :2] @ self._cols_rp  # (N,4), zero-mean per row
         spread = u_rp.max(axis=1) - u_rp.min(axis=1)
@@ -89,6 +96,7 @@ class XMixer:
         u = u + k[:, None] * y
         rp_limited = scale < 1.0
         self.limited = np.stack((rp_limited, rp_limited, k < 1.0), axis=1)
+        self.any_limited = bool(self.limited.any())
         return clamp(u, 0.0, hi)
 
     def wrench(self, rotor_thrust_n: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -11,19 +11,66 @@ import numpy as np
 from sim_bridge.flight.types import FloatArray
 
 
+def _hamilton_table() -> FloatArray:
+    """(16,4) C with (a ⊗ b)[:, i] = sum_jk a_j b_k C[4 j + k, i] (the Hamilton product)."""
+    # sign and output index of e_j ⊗ e_k for the basis w, x, y, z
+    table = np.zeros((16, 4))
+    prod = {
+        (0, 0): (1, 0), (0, 1): (1, 1), (0, 2): (1, 2), (0, 3): (1, 3),
+        (1, 0): (1, 1), (1, 1): (-1, 0), (1, 2): (1, 3), (1, 3): (-1, 2),
+        (2, 0): (1, 2), (2, 1): (-1, 3), (2, 2): (-1, 0), (2, 3): (1, 1),
+        (3, 0): (1, 3), (3, 1): (1, 2), (3, 2): (-1, 1), (3, 3): (-1, 0),
+    }
+    for (j, k), (sign, i) in prod.items():
+        table[4 * j + k, i] = sign
+    return table
+
+
+def _rotmat_table() -> FloatArray:
+    """(16,9) M with rotmat(q).ravel() = (q q^T).ravel() @ M for unit q (homogeneous form)."""
+    w, x, y, z = range(4)
+    entries: list[list[tuple[float, int, int]]] = [
+        [(1, w, w), (1, x, x), (-1, y, y), (-1, z, z)],
+        [(2, x, y), (-2, w, z)],
+        [(2, x, z), (2, w, y)],
+        [(2, x, y), (2, w, z)],
+        [(1, w, w), (-1, x, x), (1, y, y), (-1, z, z)],
+        [(2, y, z), (-2, w, x)],
+        [(2, x, z), (-2, w, y)],
+        [(2, y, z), (2, w, x)],
+        [(1, w, w), (-1, x, x), (-1, y, y), (1, z, z)],
+    ]
+    table = np.zeros((16, 9))
+    for m, terms in enumerate(entries):
+        for coeff, j, k in terms:
+            table[4 * j + k, m] += coeff
+    return table
+
+
+#: Hamilton product as one matrix product on the (N,16) outer products (few numpy calls).
+HAMILTON_16x4 = _hamilton_table()
+#: conj(a) ⊗ b: the conjugate's sign folded into the table.
+HAMILTON_CONJ_16x4 = HAMILTON_16x4 * np.repeat([1.0, -1.0, -1.0, -1.0], 4)[:, None]
+ROTMAT_16x9 = _rotmat_table()
+
+
+def _outer16(a: FloatArray, b: FloatArray) -> FloatArray:
+    return (a[:, :, None] * b[:, None, :]).reshape(len(a), 16)
+
+
 def quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
     """Hamilton product a ⊗ b of (N,4) wxyz quaternions."""
-    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
-    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
-    return np.stack(
-        (
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ),
-        axis=1,
-    )
+    return _outer16(a, b) @ HAMILTON_16x4
+
+
+def quat_conj_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
+    """conj(a) ⊗ b of (N,4) wxyz quaternions (the rotation from a to b, for unit a)."""
+    return _outer16(a, b) @ HAMILTON_CONJ_16x4
+
+
+def rotmat_flat(q: FloatArray) -> FloatArray:
+    """(N,9) row-major rotation matrices of unit (N,4) wxyz quaternions (4 numpy calls)."""
+    return _outer16(q, q) @ ROTMAT_16x9
 
 
 def quat_conjugate(q: FloatArray) -> FloatArray:
