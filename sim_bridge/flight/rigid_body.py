@@ -43,11 +43,10 @@ from sim_bridge.flight.mixer import allocation_matrix
 from sim_bridge.flight.params import GRAVITY_M_S2, VehicleParams, load_vehicle_params
 from sim_bridge.flight.rotation import (
     clamp,
-    cross3,
     quat_exp_rate,
     quat_from_yaw,
     quat_multiply,
-    quat_to_rotmat,
+    rotmat_flat,
     yaw_from_quat,
 )
 from sim_bridge.flight.types import BoolArray, FleetState, FloatArray
@@ -105,6 +104,16 @@ class RigidBodyFleet:
         self._drag = np.asarray(p.linear_drag_coeff_n_s_m)
         self._ang_drag = np.asarray(p.angular_drag_coeff_n_m_s_rad)
         self._inv_mass = 1.0 / p.mass_kg
+        self._neg_drag_per_mass = -self._drag / p.mass_kg
+        self._inv_inertia = 1.0 / self._inertia
+        self._ang_drag_per_inertia = self._ang_drag / self._inertia
+        ix, iy, iz = (float(v) for v in self._inertia)
+        # (omega omega^T).ravel() @ _gyro = -(omega x I omega) / I for the diagonal inertia.
+        self._gyro = np.zeros((9, 3))
+        self._gyro[5, 0] = -(iz - iy) / ix
+        self._gyro[6, 1] = -(ix - iz) / iy
+        self._gyro[1, 2] = -(iy - ix) / iz
+        self._all_enabled = True
 
     # -- interface -------------------------------------------------------------------------
 
@@ -114,13 +123,17 @@ class RigidBodyFleet:
         if cmd.shape != (self.n, 4):
             raise ValueError(f"rotor_thrust_cmd_n must have shape ({self.n}, 4), got {cmd.shape}")
         cmd = clamp(cmd, 0.0, self.params.rotor_thrust_max_n)
-        cmd = np.where(self.motors_enabled[:, None], cmd, 0.0)
+        if not self._all_enabled:
+            cmd = np.where(self.motors_enabled[:, None], cmd, 0.0)
+        # First-order motor lag: t <- cmd + (t - cmd) keep = t keep + cmd (1 - keep).
+        cmd_in = cmd * (1.0 - self._motor_keep)
         for _ in range(substeps_for(dt_s, self.physics_rate_hz)):
-            self._substep(cmd)
+            self._substep(cmd_in)
 
     def set_motors_enabled(self, mask: BoolArray) -> None:
         """(N,) False stops those vehicles' rotors (their thrust decays with the motor lag)."""
         self.motors_enabled = np.broadcast_to(np.asarray(mask, dtype=bool), (self.n,)).copy()
+        self._all_enabled = bool(self.motors_enabled.all())
 
     def set_wind(
         self,
@@ -149,21 +162,23 @@ class RigidBodyFleet:
         wind: FloatArray | None,
     ) -> tuple[FloatArray, FloatArray]:
         """(acceleration [m/s^2 ENU], angular acceleration [rad/s^2 FLU]) at the given state."""
-        rot = quat_to_rotmat(quat)
+        n = len(vel)
+        rot = rotmat_flat(quat).reshape(n, 3, 3)
         v_air = vel if wind is None else vel - wind
-        v_air_body = np.einsum("nji,nj->ni", rot, v_air)
-        force_body = -self._drag * v_air_body
-        force_body[:, 2] += thrust_n
-        acc = np.einsum("nij,nj->ni", rot, force_body) * self._inv_mass
+        # Body-frame drag and thrust, per unit mass: R^T v_air is the row vector v_air^T R.
+        f_body = (v_air[:, None, :] @ rot)[:, 0, :] * self._neg_drag_per_mass
+        f_body[:, 2] += thrust_n * self._inv_mass
+        acc = (rot @ f_body[:, :, None])[:, :, 0]
         acc[:, 2] -= GRAVITY_M_S2
-        iw = omega * self._inertia
-        ang_acc = (torque_nm - cross3(omega, iw) - self._ang_drag * omega) / self._inertia
+        # (tau - omega x I omega - D omega) / I, the gyroscopic term as one matrix product.
+        gyro = (omega[:, :, None] * omega[:, None, :]).reshape(n, 9) @ self._gyro
+        ang_acc = torque_nm * self._inv_inertia + gyro - self._ang_drag_per_inertia * omega
         return acc, ang_acc
 
-    def _substep(self, cmd: FloatArray) -> None:
+    def _substep(self, cmd_in: FloatArray) -> None:
         s = self.state
         h = self._h
-        s.rotor_thrust_n = cmd + (s.rotor_thrust_n - cmd) * self._motor_keep
+        s.rotor_thrust_n = s.rotor_thrust_n * self._motor_keep + cmd_in
         wrench = s.rotor_thrust_n @ self._alloc_t
         thrust, torque = wrench[:, 0], wrench[:, 1:]
         wind = self.wind.advance(h) if self.wind.active else None
@@ -178,7 +193,7 @@ class RigidBodyFleet:
             quat = quat_multiply(s.quat_wxyz, quat_exp_rate(omega, h))
         else:
             pos, vel, quat, omega, acc = self._rk4(thrust, torque, wind)
-        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        quat /= np.sqrt((quat * quat).sum(axis=1))[:, None]
         self._apply_ground(pos, vel, quat, omega, acc)
 
     def _rk4(
@@ -214,6 +229,10 @@ class RigidBodyFleet:
         s = self.state
         g = self.ground_z_m
         was_grounded = s.on_ground
+        if not was_grounded.any() and pos[:, 2].min() > g:
+            # Everyone airborne and above the ground: nothing to hold.
+            s.pos_enu_m, s.vel_enu_m_s, s.quat_wxyz, s.omega_body_rad_s = pos, vel, quat, omega
+            return
         # A resting vehicle lifts off only when thrust beats weight (acc > 0 upward).
         stays = was_grounded & (acc[:, 2] <= 0.0)
         touches = ~stays & (pos[:, 2] <= g)

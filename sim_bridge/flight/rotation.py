@@ -172,13 +172,14 @@ def euler_from_quat(q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
 
 def quat_exp_rate(omega_body_rad_s: FloatArray, dt_s: float) -> FloatArray:
     """(N,4) rotation quaternions of constant body rates held for dt_s (exact exponential map)."""
-    angle = np.linalg.norm(omega_body_rad_s, axis=1) * dt_s
-    half = 0.5 * angle
-    # sin(half)/|omega|, with the small-angle limit dt/2 where |omega| ~ 0.
-    scale = np.where(angle > 1e-12, np.sin(half) / np.maximum(angle, 1e-300) * dt_s, 0.5 * dt_s)
-    dq = np.empty((len(angle), 4))
+    w = omega_body_rad_s
+    rate = np.sqrt((w * w).sum(axis=1))
+    half = (0.5 * dt_s) * rate
+    # sin(half)/|omega| = dt/2 sinc(half), with the small-angle limit dt/2 where |omega| ~ 0.
+    scale = np.where(half > 5e-13, np.sin(half) / np.maximum(rate, 1e-300), 0.5 * dt_s)
+    dq = np.empty((len(rate), 4))
     dq[:, 0] = np.cos(half)
-    dq[:, 1:] = omega_body_rad_s * scale[:, None]
+    dq[:, 1:] = w * scale[:, None]
     return dq
 
 
