@@ -41,16 +41,16 @@ def _signed_area(poly_b: FloatArray) -> float:
 
 def _check_simple(poly_b: FloatArray, tol_m: float) -> float:
     """Reject zero-area and self-intersecting outlines; return the signed area (m^2)."""
+    poly = shapely.Polygon(poly_b)
+    if not poly.is_valid:
+        reason = shapely.is_valid_reason(poly)
+        raise GeometryError(f"region outline is self-intersecting or self-touching: {reason}")
     area = _signed_area(poly_b)
     extent = float(np.ptp(poly_b, axis=0).max())
     if abs(area) <= tol_m * max(extent, tol_m):
         raise GeometryError(
             f"region outline is degenerate: its vertices are collinear (area {abs(area):.3g} m^2)"
         )
-    poly = shapely.Polygon(poly_b)
-    if not poly.is_valid:
-        reason = shapely.is_valid_reason(poly)
-        raise GeometryError(f"region outline is self-intersecting or self-touching: {reason}")
     return area
 
 

@@ -36,8 +36,10 @@ def small_cell_moments(
         a = dx[:, :, None] * dy[:, None, :] - dy[:, :, None] * dx[:, None, :]
         b = 0.5 * (dx[None, :, :] * dx[:, None, :] + dy[None, :, :] * dy[:, None, :])
         ratio = b / a
-        s_hi = np.fmin.reduce(np.where(a >= 0.0, ratio, np.inf), axis=2, initial=np.inf)
-        s_lo = np.fmax.reduce(np.where(a < 0.0, ratio, -np.inf), axis=2, initial=-np.inf)
+        s_hi = np.where(a > 0.0, ratio, np.inf).min(axis=2)
+        s_lo = np.where(a < 0.0, ratio, -np.inf).max(axis=2)
+        # a == 0 (k on the line i j; also -0.0, hence no sign tricks): blocks if k is between
+        s_hi[((a == 0.0) & (b < 0.0)).any(axis=2)] = -np.inf
         # crossings of each bisector with the outline
         nvec = np.stack([dx, dy], axis=2)
         tvec = np.stack([-dy, dx], axis=2)
@@ -71,8 +73,9 @@ def small_cell_moments(
         alpha = nvec @ seg.T  # (N, N, l)
         beta = -d0
         ratio_u = beta / alpha
-        u_hi = np.fmin.reduce(np.where(alpha >= 0.0, ratio_u, 1.0), axis=1, initial=1.0)
-        u_lo = np.fmax.reduce(np.where(alpha < 0.0, ratio_u, 0.0), axis=1, initial=0.0)
+        u_hi = np.where(alpha > 0.0, ratio_u, 1.0).min(axis=1, initial=1.0)
+        u_lo = np.where(alpha < 0.0, ratio_u, 0.0).max(axis=1, initial=0.0)
+        u_hi[((alpha == 0.0) & (beta < 0.0)).any(axis=1)] = -1.0  # edge parallel, j closer
     du = np.maximum(u_hi - u_lo, 0.0)  # (N, l)
     rel = poly_b[None, :, :] - pts_b[:, None, :]  # (N, l, 2)
     cr = du * (rel[:, :, 0] * seg[:, 1] - rel[:, :, 1] * seg[:, 0])

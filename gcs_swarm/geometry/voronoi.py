@@ -197,9 +197,11 @@ def cell_of_vehicle(
     What an onboard agent runs: it clips the region by the bisector half-plane of every vehicle
     it can hear (a superset of its Voronoi neighbours when r_c is large enough, see below) and
     applies eq. 14 to the result. Returns (cell ring (m, 2) in {B}, mass, centroid (2,) in {B},
-    centroid (3,) world m). The cell equals the swarm's cell once every vehicle whose
-    projection is within 2 R_i of vehicle i's is heard, R_i being the largest distance from
-    vehicle i's projection to a vertex of its cell; with fewer neighbours it is a superset.
+    centroid (3,) world m). With fewer neighbours than the swarm the cell is a superset of the
+    swarm's cell. For a convex region and a projection inside it, it equals the swarm's cell
+    once every vehicle whose projection is within 2 R_i is heard, R_i being the largest
+    distance from vehicle i's projection to a vertex of its cell (in a non-convex region a
+    cell can reach around a notch, so that bound does not suffice there).
     """
     pos = _as_positions(pos_m)
     if not 0 <= i < len(pos):
