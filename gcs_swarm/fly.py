@@ -40,9 +40,14 @@ from gcs_swarm.vehicles.simulator import (
 
 COMMAND_ACK, PARAM_VALUE = 77, 22
 WANTED_IDS = CONSUMED_MESSAGE_IDS | {COMMAND_ACK, PARAM_VALUE}
-#: telemetry streams requested from each vehicle (message id -> rate Hz)
-STREAM_RATES_HZ = {32: 30.0, 1: 2.0, 245: 2.0, 30: 10.0, 242: 0.5, 49: 0.5}
-MAV_CMD_SET_MESSAGE_INTERVAL = 511
+#: telemetry streams requested from each vehicle (message id -> rate Hz; 0 = switch off a
+#: stream PX4 sends by default that the coordinator never reads: parsing is most of its cost)
+STREAM_RATES_HZ = {32: 30.0, 1: 2.0, 245: 2.0, 30: 10.0, 242: 0.5, 49: 0.5, 147: 1.0,
+                   31: 0.0, 33: 0.0, 74: 0.0, 141: 0.0, 85: 0.0, 24: 0.0, 83: 0.0, 230: 0.0}
+#: asked for once at connection (MAV_CMD_REQUEST_MESSAGE): the vehicle's origin and home,
+#: so positions are known without waiting for the slow streams
+REQUEST_ONCE_IDS = (49, 242)
+MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 511, 512
 NAN = float("nan")
 VIEW_PERIOD_S = 0.25  # wall seconds between terminal view refreshes
 
@@ -109,9 +114,14 @@ class FlyApp:
             if sid in self._streams_requested or not v.connected:
                 continue
             self._streams_requested.add(sid)
-            for msg_id, rate in STREAM_RATES_HZ.items():
+            for msg_id in REQUEST_ONCE_IDS:
                 self._send(sid, mavlink2.MAVLink_command_long_message(
-                    sid, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id), 1e6 / rate,
+                    sid, 1, MAV_CMD_REQUEST_MESSAGE, 0, float(msg_id), 0.0, 0.0, 0.0, 0.0,
+                    0.0, 0.0))
+            for msg_id, rate in STREAM_RATES_HZ.items():
+                interval_us = 1e6 / rate if rate > 0 else -1.0  # -1: stream off
+                self._send(sid, mavlink2.MAVLink_command_long_message(
+                    sid, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id), interval_us,
                     NAN, NAN, NAN, NAN, 0.0))
 
     async def open(self) -> None:
