@@ -92,6 +92,7 @@ class WindModel:
         self.gust_enu_m_s = np.zeros((n, 3))
         self.gust_std_m_s = 0.0
         self.gust_time_constant_s = 2.0
+        self._active = False
 
     def configure(
         self, mean_enu_m_s: FloatArray, gust_std_m_s: float, gust_time_constant_s: float
@@ -106,11 +107,12 @@ class WindModel:
         self.gust_time_constant_s = float(gust_time_constant_s)
         if gust_std_m_s == 0.0:
             self.gust_enu_m_s[:] = 0.0
+        self._active = self.gust_std_m_s > 0.0 or bool(np.any(self.mean_enu_m_s))
 
     @property
     def active(self) -> bool:
-        """True if there is any wind at all."""
-        return self.gust_std_m_s > 0.0 or bool(np.any(self.mean_enu_m_s))
+        """True if there is any wind at all (as of the last ``configure``)."""
+        return self._active
 
     def advance(self, dt_s: float) -> FloatArray:
         """Step the gusts by dt_s and return the (N,3) wind velocity [m/s ENU]."""

@@ -122,11 +122,13 @@ class RigidBodyFleet:
         cmd = np.asarray(rotor_thrust_cmd_n, dtype=float)
         if cmd.shape != (self.n, 4):
             raise ValueError(f"rotor_thrust_cmd_n must have shape ({self.n}, 4), got {cmd.shape}")
-        cmd = clamp(cmd, 0.0, self.params.rotor_thrust_max_n)
-        if not self._all_enabled:
-            cmd = np.where(self.motors_enabled[:, None], cmd, 0.0)
         # First-order motor lag: t <- cmd + (t - cmd) keep = t keep + cmd (1 - keep).
-        cmd_in = cmd * (1.0 - self._motor_keep)
+        cmd_in = clamp(cmd, 0.0, self.params.rotor_thrust_max_n) * (1.0 - self._motor_keep)
+        if not self._all_enabled:
+            cmd_in = np.where(self.motors_enabled[:, None], cmd_in, 0.0)
+        if dt_s == self._h:
+            self._substep(cmd_in)
+            return
         for _ in range(substeps_for(dt_s, self.physics_rate_hz)):
             self._substep(cmd_in)
 
@@ -235,6 +237,10 @@ class RigidBodyFleet:
             return
         # A resting vehicle lifts off only when thrust beats weight (acc > 0 upward).
         stays = was_grounded & (acc[:, 2] <= 0.0)
+        if stays.all():
+            # Everyone resting and staying: only the rotor thrusts changed.
+            s.vel_enu_m_s, s.omega_body_rad_s = np.zeros_like(vel), np.zeros_like(omega)
+            return
         touches = ~stays & (pos[:, 2] <= g)
         held = stays | touches
         if np.any(held):
