@@ -29,6 +29,7 @@ from gcs_swarm.vehicles.fleet import Fleet
 from gcs_swarm.vehicles.params import ParamRead
 from gcs_swarm.vehicles.proxy import LANDED_ON_GROUND, VehicleProxy
 
+MAV_PARAM_TYPE_INT32 = 6
 PILOT_MODES = frozenset(
     {FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.ACRO,
      FlightMode.STABILIZED}
@@ -72,6 +73,10 @@ class PhaseConfig:
     join_tolerance_m: float = 0.5
     join_timeout_s: float = 60.0
     link_timeout_s: float = 3.0
+    #: PX4 COM_OBL_RC_ACT written at preflight so that a coordinator that dies leaves every
+    #: vehicle hovering where it is (5 = Hold; PX4's default falls back to RTL without RC,
+    #: which climbs and flies home). None: leave the vehicle's setting alone.
+    offboard_loss_action: int | None = 5
     end_timeout_s: float = 120.0
 
 
@@ -216,9 +221,14 @@ class MissionPhases:
                       f"connected: vehicles {chosen}" + (f" ({missing} missing)" if missing
                                                          else ""))
             self._enter(now_s, Phase.PREFLIGHT)
+            act = self.config.offboard_loss_action
             for sid in chosen:
                 for name in fleet.vehicles[sid].strategy.offboard_loss_params:
-                    self.plans[sid].params[name] = fleet.read_param(sid, name, now_s)
+                    if name == "COM_OBL_RC_ACT" and act is not None:
+                        req = fleet.write_param(sid, name, act, MAV_PARAM_TYPE_INT32, now_s)
+                    else:
+                        req = fleet.read_param(sid, name, now_s)
+                    self.plans[sid].params[name] = req
         elif timed_out:
             heard = sorted(fleet.vehicles)
             no_pos = [i for i in heard if fleet.vehicles[i].pos_enu_m is None]

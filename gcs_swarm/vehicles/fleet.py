@@ -98,6 +98,13 @@ class Fleet:
         self._outbox.extend((sys_id, m) for m in msgs)
         return req
 
+    def write_param(self, sys_id: int, name: str, value: float, param_type: int,
+                    now_s: float) -> ParamRead:
+        """Start setting a parameter of a vehicle (the echo completes it)."""
+        req, msgs = self.params.write(sys_id, 1, name, value, param_type, now_s)
+        self._outbox.extend((sys_id, m) for m in msgs)
+        return req
+
     def send(self, sys_id: int, msg: MAVLinkMessage) -> None:
         """Queue any message for a vehicle (setpoints, message-interval requests)."""
         self._outbox.append((sys_id, msg))

@@ -27,9 +27,19 @@ def decode_param_value(value: float, param_type: int) -> float:
     return float(struct.unpack(fmt, raw[:size])[0])
 
 
+def encode_param_value(value: float, param_type: int) -> float:
+    """The wire float of a value: byte-wise for integer types (PX4's convention)."""
+    fmt = _INT_TYPES.get(param_type)
+    if fmt is None:
+        return float(value)
+    raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
+    return float(struct.unpack("<f", raw)[0])
+
+
 @dataclass(eq=False)
 class ParamRead:
-    """One parameter read: ``value`` once answered; ``timed_out`` if never."""
+    """One parameter read (or write, when ``set_value`` is given): ``value`` once answered
+    (for a write: the value the vehicle echoes back); ``timed_out`` if never."""
 
     target_system: int
     target_component: int
@@ -37,6 +47,8 @@ class ParamRead:
     value: float | None = None
     timed_out: bool = False
     tries: int = 0
+    set_value: float | None = None
+    param_type: int = MAV_PARAM_TYPE_REAL32
     _deadline_s: float = field(default=math.inf, repr=False)
 
     @property
@@ -45,7 +57,11 @@ class ParamRead:
         return self.value is not None or self.timed_out
 
     def message(self) -> MAVLinkMessage:
-        """PARAM_REQUEST_READ by name (index -1)."""
+        """PARAM_REQUEST_READ by name (index -1), or PARAM_SET (byte-wise ints, as PX4)."""
+        if self.set_value is not None:
+            return mavlink2.MAVLink_param_set_message(
+                self.target_system, self.target_component, self.name.encode("ascii"),
+                encode_param_value(self.set_value, self.param_type), self.param_type)
         return mavlink2.MAVLink_param_request_read_message(
             self.target_system, self.target_component, self.name.encode("ascii"), -1
         )
@@ -70,6 +86,17 @@ class ParamReader:
         req = ParamRead(target_system, target_component, name, tries=1)
         req._deadline_s = now_s + self.timeout_s
         self._pending[key] = req
+        return req, [req.message()]
+
+    def write(
+        self, target_system: int, target_component: int, name: str, value: float,
+        param_type: int, now_s: float
+    ) -> tuple[ParamRead, list[MAVLinkMessage]]:
+        """Start setting ``name`` to ``value``; done when the vehicle echoes PARAM_VALUE."""
+        req = ParamRead(target_system, target_component, name, tries=1, set_value=value,
+                        param_type=param_type)
+        req._deadline_s = now_s + self.timeout_s
+        self._pending[(target_system, name)] = req
         return req, [req.message()]
 
     def handle_value(self, msg: MAVLinkMessage) -> ParamRead | None:
