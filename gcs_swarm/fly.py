@@ -38,7 +38,7 @@ from gcs_swarm.vehicles.simulator import (
     SimulatorError,
 )
 
-COMMAND_ACK, PARAM_VALUE = 77, 22
+COMMAND_ACK, PARAM_VALUE, LOCAL_POSITION_NED = 77, 22, 32
 WANTED_IDS = CONSUMED_MESSAGE_IDS | {COMMAND_ACK, PARAM_VALUE}
 #: telemetry streams requested from each vehicle (message id -> rate Hz; 0 = switch off a
 #: stream PX4 sends by default that the coordinator never reads: parsing is most of its cost)
@@ -70,6 +70,41 @@ class MissionClock:
         return mission_s / self.speed
 
 
+class SimClock(MissionClock):
+    """A `MissionClock` that follows the simulator's own time (its vehicles' time_boot_ms,
+    each vehicle's boot offset fixed at its first message): between messages it runs on at
+    K x wall time, but never more than ``max_lead_s`` ahead of the simulator and never
+    backwards, so a simulator that cannot keep up with ``--speed K`` slows the coordinator
+    down with it."""
+
+    def __init__(self, speed: float = 1.0, max_lead_s: float = 0.2) -> None:
+        super().__init__(speed)
+        self.max_lead_s = max_lead_s
+        self._sim_s: float | None = None
+        self._sim_wall: float = 0.0
+        self._last_s = 0.0
+        self._offset_s: dict[int, float] = {}
+
+    def observe(self, sys_id: int, time_boot_ms: int) -> None:
+        """A simulator timestamp (ms since that vehicle's boot) just received."""
+        boot_s = time_boot_ms / 1000.0
+        offset = self._offset_s.get(sys_id)
+        if offset is None:
+            offset = self._offset_s[sys_id] = self.now_s() - boot_s
+        t = boot_s + offset
+        if self._sim_s is None or t > self._sim_s:
+            self._sim_s, self._sim_wall = t, time.monotonic()
+
+    def now_s(self) -> float:
+        if self._sim_s is None:
+            est = super().now_s()
+        else:
+            ahead = (time.monotonic() - self._sim_wall) * self.speed
+            est = self._sim_s + min(ahead, self.max_lead_s)
+        self._last_s = max(self._last_s, est)
+        return self._last_s
+
+
 class FlyApp:
     """Links, clock, tlog and the session of one `fly` run."""
 
@@ -96,6 +131,8 @@ class FlyApp:
             source: Hashable = (index, getattr(link, "peers", {}).get(frame.sys_id))
             if frame.msg_id == HEARTBEAT and frame.comp_id == 1:
                 self.route.setdefault(frame.sys_id, link)
+            elif frame.msg_id == LOCAL_POSITION_NED and isinstance(self.clock, SimClock):
+                self.clock.observe(frame.sys_id, frame.msg.time_boot_ms)
             self.session.handle(frame.msg, self.clock.now_s(), source)
         return on_frame
 
@@ -294,7 +331,7 @@ def run_fly(args: argparse.Namespace) -> int:
             plan.mission, config=config,
             expected_ids=list(range(1, n + 1)) if plan.simulator else None,
             inject_failures=plan.simulator is not None)
-        clock = MissionClock(plan.speed)
+        clock = SimClock(plan.speed) if plan.simulator else MissionClock(plan.speed)
         tlog = TlogWriter(plan.out / "flight.tlog")
         app = FlyApp(session, plan.urls, clock, tlog, plan.signing_key)
     except (ValueError, OSError, NotImplementedError, LinkError) as exc:
