@@ -166,7 +166,7 @@ class FlightController:
         self._gyro = np.zeros((9, 3))
         self._gyro[5, 0], self._gyro[6, 1], self._gyro[1, 2] = iz - iy, ix - iz, iy - ix
         self._att_gain_pos = 2.0 * self.gains.att_p
-        self._att_gain_neg = -2.0 * self.gains.att_p
+        self._rate_i_dt: tuple[float, FloatArray] = (0.0, np.zeros(3))
         self._vel_int = np.zeros((n, 3))
         self._rate_int = np.zeros((n, 3))
         self._acc_est = np.zeros((n, 3))
@@ -266,12 +266,13 @@ class FlightController:
             q_target = np.where(att_mode[:, None], target.attitude_quat_wxyz, 1.0)
             q_target = q_target / np.sqrt((q_target * q_target).sum(axis=1))[:, None]
             q_sp = np.where(att_mode[:, None], q_target, q_sp)
-        thrust = clamp(thrust, lim.thrust_min_norm * p.thrust_max_n, p.thrust_max_n)
+        thrust_max_n = p.thrust_max_n
+        thrust = np.minimum(np.maximum(thrust, lim.thrust_min_norm * thrust_max_n), thrust_max_n)
 
         # --- attitude P -> body rates ---------------------------------------------------------
         q_err = quat_conj_multiply(quat, q_sp)
-        gain = np.where(q_err[:, :1] < 0.0, self._att_gain_neg, self._att_gain_pos)
-        rate_sp = gain * q_err[:, 1:]
+        # 2 sign(q_w) q_vec: the shorter way round (q and -q are the same attitude).
+        rate_sp = np.copysign(self._att_gain_pos, q_err[:, :1]) * q_err[:, 1:]
         if self._yaw_ff_active:
             # Yaw-rate feed-forward about world z, expressed in the body frame (row 2 of R).
             rate_sp += rot[:, 6:9] * self._yaw_rate_ff[:, None]
@@ -361,17 +362,19 @@ class FlightController:
         acc_cascade = np.where(vel_active, acc_pid, 0.0) + acc_ff
 
         # Sliding-mode law where selected and a position is given on that axis.
-        smc_axes = has_pos & np.asarray(target.use_sliding_mode, dtype=bool)[:, None]
-        if smc_axes.any():
+        use_smc = np.asarray(target.use_sliding_mode, dtype=bool)
+        smc_axes = has_pos & use_smc[:, None] if use_smc.any() else None
+        if smc_axes is not None and smc_axes.any():
             acc_smc = sliding_mode_accel(pos_err, vel - vel_ff, acc_ff, self.smc)
             acc_unsat = np.where(smc_axes, acc_smc, acc_cascade)
         else:
+            smc_axes = None
             acc_unsat = acc_cascade
         acc_sp = _limit_xy_norm(acc_unsat.copy(), lim.acc_max_xy_m_s2)
         acc_sp[:, 2] = clamp(acc_sp[:, 2], -lim.acc_max_down_m_s2, lim.acc_max_up_m_s2)
 
         # Tracking anti-windup (PX4): integrate the error minus the saturation excess.
-        integrate = vel_active & ~smc_axes
+        integrate = vel_active if smc_axes is None else vel_active & ~smc_axes
         arw = 2.0 / np.maximum(g.vel_p, 1e-6)
         vel_err_lim = vel_err - arw * (acc_unsat - acc_sp)
         # Integrate less while the error is large (PX4's rate-loop i_factor): the integrator
@@ -421,9 +424,11 @@ class FlightController:
     def _rate_control(self, omega: FloatArray, rate_sp: FloatArray, dt_s: float) -> FloatArray:
         g = self.gains
         err = rate_sp - omega
-        rate_int = clamp(
-            self._rate_int + (g.rate_i * dt_s) * err, -g.rate_int_max_rad_s2,
-            g.rate_int_max_rad_s2,
+        if self._rate_i_dt[0] != dt_s:
+            self._rate_i_dt = (dt_s, g.rate_i * dt_s)
+        int_max = g.rate_int_max_rad_s2
+        rate_int = np.minimum(
+            np.maximum(self._rate_int + self._rate_i_dt[1] * err, -int_max), int_max
         )
         # Freeze the axes the mixer could not deliver last time (anti-windup, as PX4).
         mixer = self.mixer

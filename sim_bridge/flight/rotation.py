@@ -145,15 +145,13 @@ def quat_from_euler(roll_rad: FloatArray, pitch_rad: FloatArray, yaw_rad: FloatA
     cr, sr = np.cos(0.5 * roll_rad), np.sin(0.5 * roll_rad)
     cp, sp = np.cos(0.5 * pitch_rad), np.sin(0.5 * pitch_rad)
     cy, sy = np.cos(0.5 * yaw_rad), np.sin(0.5 * yaw_rad)
-    return np.stack(
-        (
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ),
-        axis=-1,
-    ).reshape(-1, 4)
+    crcp, srsp, srcp, crsp = cr * cp, sr * sp, sr * cp, cr * sp
+    q = np.empty((*np.broadcast(crcp, cy).shape, 4))
+    q[..., 0] = crcp * cy + srsp * sy
+    q[..., 1] = srcp * cy - crsp * sy
+    q[..., 2] = crsp * cy + srcp * sy
+    q[..., 3] = crcp * sy - srsp * cy
+    return q.reshape(-1, 4)
 
 
 def yaw_from_quat(q: FloatArray) -> FloatArray:
@@ -175,8 +173,8 @@ def quat_exp_rate(omega_body_rad_s: FloatArray, dt_s: float) -> FloatArray:
     w = omega_body_rad_s
     rate = np.sqrt((w * w).sum(axis=1))
     half = (0.5 * dt_s) * rate
-    # sin(half)/|omega| = dt/2 sinc(half), with the small-angle limit dt/2 where |omega| ~ 0.
-    scale = np.where(half > 5e-13, np.sin(half) / np.maximum(rate, 1e-300), 0.5 * dt_s)
+    # sin(half)/|omega|; below |omega| ~ 1e-300 the vector part w * scale is 0 either way.
+    scale = np.sin(half) / np.maximum(rate, 1e-300)
     dq = np.empty((len(rate), 4))
     dq[:, 0] = np.cos(half)
     dq[:, 1:] = w * scale[:, None]
