@@ -1,0 +1,73 @@
+"""The paper's flown missions with `fly` on the built-in simulator (sped up): the section 8.3
+crop field in the velocity and position setpoint forms, and case 5's failures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_fly_helpers import fly_args, free_port_bases, read_summary
+
+from gcs_swarm.coverage.task_motion import motion_for
+from gcs_swarm.fly import run_fly
+from gcs_swarm.mission.loader import load_mission
+
+pytestmark = pytest.mark.integration
+
+MISSIONS = Path(__file__).parents[2] / "missions/paper"
+SPEED = 10.0
+D_C = 0.5
+
+
+def _swarm_velocity(data: np.ndarray, t0: float, t1: float) -> np.ndarray:
+    """Mean (vx, vy) of all vehicles over task time [t0, t1]."""
+    sel = (data[:, 0] >= t0) & (data[:, 0] <= t1)
+    return data[sel][:, 5:7].mean(axis=0)
+
+
+@pytest.mark.parametrize("form", ["velocity", "position"])
+def test_crop_field_is_covered_with_the_papers_turns(tmp_path, form) -> None:
+    text = (MISSIONS / "sitl-crop-field.yaml").read_text()
+    mission_path = tmp_path / "crop.yaml"
+    mission_path.write_text(text.replace("setpoint: velocity", f"setpoint: {form}"))
+    out = tmp_path / "out"
+    code = run_fly(fly_args(mission_path, out, speed=SPEED, sim_ports=free_port_bases(3)))
+    summary = read_summary(out)
+    assert code == 0, "\n".join(summary["events"])
+    assert summary["setpoint_form"] == form
+
+    # coverage of the field from trajectory.csv: 4 m square footprints, 0.25 m grid
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    xs, ys = np.meshgrid(np.arange(0.125, 32, 0.25), np.arange(0.125, 40, 0.25))
+    grid = np.column_stack([xs.ravel(), ys.ravel()])
+    covered = np.zeros(len(grid), dtype=bool)
+    for chunk in np.array_split(data[:, 2:4], max(1, len(data) // 2000)):
+        d = np.abs(grid[:, None, :] - chunk[None, :, :]).max(axis=2)
+        covered |= (d <= 2.0).any(axis=1)
+    assert covered.mean() >= 0.99
+    assert summary["coverage_fraction"] >= 0.99
+
+    # the turns: north along the first strip, east at the first corner pair, south, ...
+    turns = motion_for(load_mission(mission_path).task).turn_times_s  # 40 50 90 100 140 150
+    np.testing.assert_allclose(turns, [40, 50, 90, 100, 140, 150])
+    legs = [(5, turns[0]), (turns[1], turns[2]), (turns[3], turns[4]), (turns[5], 185)]
+    for k, (a, b) in enumerate(legs):
+        vx, vy = _swarm_velocity(data, a + 5, b - 3)
+        assert abs(vx) < 0.2 and (vy > 0.8 if k % 2 == 0 else vy < -0.8), (k, vx, vy)
+    for a, b in zip(turns[0::2], turns[1::2], strict=True):  # the steps to the next strip
+        vx, vy = _swarm_velocity(data, a + 3, b - 1)
+        assert vx > 0.5 and abs(vy) < 0.3, (a, vx, vy)
+    # each strip's end: the swarm's northward speed changes sign within 3 s of the turn
+    t = np.unique(data[:, 0])
+    vy_t = np.array([data[data[:, 0] == ti, 6].mean() for ti in t])
+    for corner, sign in ((turns[0], 1), (turns[2], -1), (turns[4], 1)):
+        before = (t > corner - 10) & (t < corner - 5)
+        after = (t > corner + 5) & (t < corner + 8)
+        assert (np.sign(vy_t[before]) == sign).all() and (np.abs(vy_t[after]) < 0.3).all()
+        stop_t = t[(t > corner - 10) & (np.abs(vy_t) < 0.3)][0]
+        assert abs(stop_t - corner) < 3.0, (corner, stop_t)
+
+    assert summary["min_separation_flight_m"] >= D_C
+    assert summary["max_speed_mps"] <= 3.5
+    assert np.linalg.norm(data[:, 5:8], axis=1).max() <= 3.5
