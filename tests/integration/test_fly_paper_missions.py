@@ -71,3 +71,26 @@ def test_crop_field_is_covered_with_the_papers_turns(tmp_path, form) -> None:
     assert summary["min_separation_flight_m"] >= D_C
     assert summary["max_speed_mps"] <= 3.5
     assert np.linalg.norm(data[:, 5:8], axis=1).max() <= 3.5
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "sim-bridge denies MAV_CMD_INJECT_FAILURE (SYS_FAILURE_EN stays 0): its PARAM_SET handler "
+    "gets param_id as bytes from gcs_swarm.mavlink.codec and ignores the write"))
+def test_case5_survivors_repartition_after_each_loss(tmp_path) -> None:
+    mission_path = MISSIONS / "case5-failures.yaml"
+    out = tmp_path / "out"
+    code = run_fly(fly_args(mission_path, out, speed=SPEED, sim_ports=free_port_bases(9)))
+    summary = read_summary(out)
+    events = summary["events"]
+    assert code == 0, "\n".join(events)
+    assert summary["vehicles_lost"] == [2, 5, 7, 9]
+    run_start = next(float(e.split()[0]) for e in events if e.endswith("phase run"))
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    for sid, kill_at in ((2, 13.0), (5, 21.0), (7, 26.0), (9, 31.0)):
+        drop = next(float(e.split()[0]) - run_start for e in events
+                    if f"vehicle {sid} dropped" in e)
+        # detected by the heartbeat timeout (3 s) after the kill, and no later than 1 s more
+        assert kill_at < drop <= kill_at + 3.0 + 1.0, (sid, drop)
+        # out of the partition from the next tick on: no trajectory rows after the drop
+        assert data[data[:, 1] == sid, 0].max() <= drop + 1.0 / 20 + 1e-6
+    assert summary["min_separation_flight_m"] >= D_C
