@@ -378,4 +378,7 @@ def run_fly(args: argparse.Namespace) -> int:
              "wall_time_s": round(time.monotonic() - wall0, 3)}
     summary = write_fly_outputs(plan.out, session, extra=extra)
     view.final(summary, plan.out)
+    if code != 0:  # the reason, even with --quiet
+        errors = [e.text for e in session.phases.events if e.level == "error"]
+        fail(errors[-1] if errors else "mission not completed", code)
     return code
