@@ -42,6 +42,7 @@ from sim_bridge.flight.dynamics import (
 from sim_bridge.flight.mixer import allocation_matrix
 from sim_bridge.flight.params import GRAVITY_M_S2, VehicleParams, load_vehicle_params
 from sim_bridge.flight.rotation import (
+    SMALL_N,
     clamp,
     quat_exp_rate,
     quat_from_yaw,
@@ -168,9 +169,15 @@ class RigidBodyFleet:
         rot = rotmat_flat(quat).reshape(n, 3, 3)
         v_air = vel if wind is None else vel - wind
         # Body-frame drag and thrust, per unit mass: R^T v_air is the row vector v_air^T R.
-        f_body = (v_air[:, None, :] @ rot)[:, 0, :] * self._neg_drag_per_mass
+        # (Batched 3x3 matmul has the least per-call overhead; einsum wins for large N.)
+        small = n <= SMALL_N
+        if small:
+            v_body = (v_air[:, None, :] @ rot)[:, 0, :]
+        else:
+            v_body = np.einsum("nji,nj->ni", rot, v_air)
+        f_body = v_body * self._neg_drag_per_mass
         f_body[:, 2] += thrust_n * self._inv_mass
-        acc = (rot @ f_body[:, :, None])[:, :, 0]
+        acc = (rot @ f_body[:, :, None])[:, :, 0] if small else np.einsum("nij,nj->ni", rot, f_body)
         acc[:, 2] -= GRAVITY_M_S2
         # (tau - omega x I omega - D omega) / I, the gyroscopic term as one matrix product.
         gyro = (omega[:, :, None] * omega[:, None, :]).reshape(n, 9) @ self._gyro

@@ -47,6 +47,7 @@ def _rotmat_table() -> FloatArray:
     return table
 
 
+_CONJ_SIGNS = np.array([1.0, -1.0, -1.0, -1.0])
 #: Hamilton product as one matrix product on the (N,16) outer products (few numpy calls).
 HAMILTON_16x4 = _hamilton_table()
 #: conj(a) ⊗ b: the conjugate's sign folded into the table.
@@ -58,18 +59,40 @@ def _outer16(a: FloatArray, b: FloatArray) -> FloatArray:
     return (a[:, :, None] * b[:, None, :]).reshape(len(a), 16)
 
 
+#: Above this many rows, per-component arithmetic beats the few-call matrix-product forms
+#: (their (N,16) temporaries cost more than the per-call overhead they save).
+SMALL_N = 256
+
+
+def _hamilton_components(a: FloatArray, b: FloatArray) -> FloatArray:
+    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+    out = np.empty((len(a), 4))
+    out[:, 0] = aw * bw - ax * bx - ay * by - az * bz
+    out[:, 1] = aw * bx + ax * bw + ay * bz - az * by
+    out[:, 2] = aw * by - ax * bz + ay * bw + az * bx
+    out[:, 3] = aw * bz + ax * by - ay * bx + az * bw
+    return out
+
+
 def quat_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
     """Hamilton product a ⊗ b of (N,4) wxyz quaternions."""
+    if len(a) > SMALL_N:
+        return _hamilton_components(a, b)
     return _outer16(a, b) @ HAMILTON_16x4
 
 
 def quat_conj_multiply(a: FloatArray, b: FloatArray) -> FloatArray:
     """conj(a) ⊗ b of (N,4) wxyz quaternions (the rotation from a to b, for unit a)."""
+    if len(a) > SMALL_N:
+        return _hamilton_components(a * _CONJ_SIGNS, b)
     return _outer16(a, b) @ HAMILTON_CONJ_16x4
 
 
 def rotmat_flat(q: FloatArray) -> FloatArray:
     """(N,9) row-major rotation matrices of unit (N,4) wxyz quaternions (4 numpy calls)."""
+    if len(q) > SMALL_N:
+        return quat_to_rotmat(q).reshape(len(q), 9)
     return _outer16(q, q) @ ROTMAT_16x9
 
 
