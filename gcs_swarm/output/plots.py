@@ -13,6 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+import shapely
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from numpy.typing import NDArray
 
@@ -47,11 +48,12 @@ def _add_sweep_volume(ax: plt.Axes, task: SweepTask) -> None:
 
 
 def _equal_axes(ax: plt.Axes, pts: FloatArray) -> None:
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2, 1.0)
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(max(0.0, centre[2] - half), centre[2] + half)
+    """Same scale on all three axes, each spanning only the data (plus a margin)."""
+    lo, hi = pts.min(axis=0) - 0.5, pts.max(axis=0) + 0.5
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(tuple(hi - lo))
 
 
 def plot_trajectories_3d(path: Path, track: Track, regions: Sequence[PlanarRegion],
@@ -136,12 +138,19 @@ def plot_cells(path: Path, snapshots: Sequence[tuple[float, PlanarRegion, FloatA
         outline = np.vstack([region.polygon_b, region.polygon_b[:1]])
         ax.fill(outline[:, 0], outline[:, 1], color=REGION_COLOUR, alpha=0.35)
         for cell in cells:
-            if len(cell) >= 3:
-                c = np.vstack([cell, cell[:1]])
-                ax.plot(c[:, 0], c[:, 1], color="#555555", lw=0.7)
+            if len(cell) < 3:
+                continue
+            # Clipped cells of non-convex regions may carry zero-width bridges: drop them.
+            clean = shapely.Polygon(cell).buffer(0)
+            for part in getattr(clean, "geoms", [clean]):
+                if not part.is_empty:
+                    c = np.asarray(part.exterior.coords)
+                    ax.plot(c[:, 0], c[:, 1], color="#555555", lw=0.7)
         ax.scatter(gens[:, 0], gens[:, 1], s=10, color="tab:blue", label="vehicles")
         ax.scatter(cents[:, 0], cents[:, 1], s=14, marker="+", color="tab:red", label="centroids")
         ax.set_aspect("equal")
+        ax.set_xlabel("x̄ in F(t) (m)")
+        ax.set_ylabel("ȳ in F(t) (m)")
         ax.set_title(f"t = {t:.1f} s")
     for ax in axes.ravel()[len(snapshots):]:
         ax.axis("off")
