@@ -15,6 +15,9 @@ Cascade, per vehicle (PX4's PositionControl + attitude + rate controllers, in EN
 5. body-rate PI -> angular acceleration -> torque tau = I alpha + Omega x I Omega;
 6. X mixer (thrust/roll/pitch before yaw) -> (N,4) rotor thrusts [N].
 
+Steps 1-3 run at ``position_rate_hz`` (50 Hz, PX4's mc_pos_control rate in SITL), steps 4-6
+on every call at ``control_rate_hz`` (250 Hz); the ratio must be a whole number.
+
 Attitude targets (``attitude_quat_wxyz`` + ``thrust_norm``) enter at step 4, body-rate targets
 (``body_rate_rad_s`` + ``thrust_norm``) at step 5; thrust_norm 0..1 maps linearly onto
 0..4 rotor_thrust_max_n. ``motors_on`` False gives zero thrust and resets the integrators.
@@ -27,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim_bridge.flight.dynamics import validate_rates
+from sim_bridge.flight.dynamics import RateError, validate_rates
 from sim_bridge.flight.mixer import XMixer
 from sim_bridge.flight.params import GRAVITY_M_S2, VehicleParams
 from sim_bridge.flight.rotation import (
@@ -150,7 +153,13 @@ class FlightController:
         control_rate_hz: float = 250.0,
         position_rate_hz: float = 50.0,
     ) -> None:
-        validate_rates(control_rate_hz, position_rate_hz)
+        try:
+            validate_rates(control_rate_hz, position_rate_hz)
+        except RateError as exc:
+            raise RateError(
+                f"control_rate_hz ({control_rate_hz}) must be a positive whole multiple of "
+                f"position_rate_hz ({position_rate_hz})"
+            ) from exc
         self.params = params
         self.n = n
         self.gains = gains if gains is not None else ControllerGains()

@@ -1,9 +1,11 @@
 """Closed-loop behaviour of the PX4-style cascade on the rigid-body fleet (x500 parameters)."""
 
 import numpy as np
+import pytest
 from flight_sim import hover_target, simulate, step_metrics
 
 from sim_bridge.flight.control import ControlLimits, FlightController
+from sim_bridge.flight.dynamics import RateError
 from sim_bridge.flight.fleet import make_fleet
 from sim_bridge.flight.rotation import euler_from_quat, quat_from_euler, yaw_from_quat
 from sim_bridge.flight.types import ControlTarget
@@ -171,3 +173,32 @@ def test_three_vehicles_with_different_targets_behave_independently() -> None:
         np.testing.assert_allclose(together.pos[:, i], alone.pos[:, 0], atol=1e-9)
     spread = np.linalg.norm(together.pos[-1] - spawn, axis=1)
     assert spread.min() > 0.5  # each really moved, differently
+
+
+def test_position_loop_runs_at_50_hz_and_at_once_on_a_mode_change() -> None:
+    fleet, ctrl, target = _hovering(settle_s=2.0)
+    dt = 1.0 / 250.0
+    target.pos_enu_m[0] = [2.0, 0.0, 3.0]
+    acc = []
+    for _ in range(10):
+        ctrl.compute(fleet.state, target, dt)
+        acc.append(ctrl.acc_sp_enu_m_s2[0, 0])
+    # The new position shows within one 50 Hz period, then holds for 5 calls.
+    first = next(k for k, a in enumerate(acc) if a > 0.1)
+    assert first < 5
+    assert len(set(acc[first:first + 5])) == 1
+    # Motors off -> on runs the position loop on the very next call.
+    target.motors_on[0] = False
+    ctrl.compute(fleet.state, target, dt)
+    target.motors_on[0] = True
+    target.pos_enu_m[0] = [-2.0, 0.0, 3.0]
+    ctrl.compute(fleet.state, target, dt)
+    assert ctrl.acc_sp_enu_m_s2[0, 0] < -0.1
+
+
+def test_position_rate_must_divide_the_control_rate() -> None:
+    params = make_fleet("rigid", [[0.0, 0.0, 0.0]]).params
+    with pytest.raises(RateError, match="whole multiple"):
+        FlightController(params, 1, control_rate_hz=250.0, position_rate_hz=60.0)
+    ctrl = FlightController(params, 1, control_rate_hz=250.0, position_rate_hz=50.0)
+    assert ctrl.position_every == 5
