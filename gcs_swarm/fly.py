@@ -349,6 +349,7 @@ def run_fly(args: argparse.Namespace) -> int:
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
+        clock.start()  # before any frame can arrive (frames are stamped with the clock)
         await app.open()  # bind before the vehicles start talking
         sim = BuiltinSimulator(plan.simulator, plan.out) if plan.simulator else None
         try:
@@ -358,7 +359,6 @@ def run_fly(args: argparse.Namespace) -> int:
                 except BaseException:
                     await app.close()
                     raise
-            clock.start()
             with view:
                 return await app.run(stop, view.refresh)
         finally:
