@@ -240,7 +240,11 @@ class _Decoder:
         else:
             args = [t[s] if n == 1 else list(t[s : s + n]) for s, n in self.plan]
         if self.has_strings:
-            args = [a.rstrip(b"\x00") if isinstance(a, bytes) else a for a in args]
+            # char[] fields: text up to the first NUL, as pymavlink's own decode gives (str)
+            args = [
+                a.split(b"\x00", 1)[0].decode("utf-8", "replace") if isinstance(a, bytes) else a
+                for a in args
+            ]
         return args
 
 

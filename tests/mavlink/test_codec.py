@@ -38,6 +38,9 @@ def test_round_trip_matches_pymavlink_decode() -> None:
         expected = reference.decode(bytearray(raw))
         assert frame.msg is not None
         assert str(frame.msg) == str(expected)
+        for name in expected.get_fieldnames():  # same values and types (char[] -> str)
+            got, want = getattr(frame.msg, name), getattr(expected, name)
+            assert type(got) is type(want) and (got == want or got != got), name
         assert frame.msg.get_srcSystem() == 7 and frame.msg.get_srcComponent() == 1
         assert frame.seq == seq == frame.msg.get_seq()
         assert frame.msg.get_msgbuf() == bytearray(raw)
