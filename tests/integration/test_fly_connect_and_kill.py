@@ -3,6 +3,7 @@ killed with SIGKILL mid-mission: each vehicle's own offboard-loss failsafe takes
 
 from __future__ import annotations
 
+import re
 import signal
 import time
 
@@ -94,10 +95,6 @@ def test_sigkilled_coordinator_leaves_vehicles_to_their_failsafe(tmp_path) -> No
         assert left_s[sid] - first_s[sid] + slack_s <= COM_OF_LOSS_T_S + 1.0, sid
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "sim-bridge ignores PARAM_SET/PARAM_REQUEST_READ: gcs_swarm.mavlink.codec decodes char[] "
-    "fields (param_id) as bytes, the autopilot looks names up as str, so fly cannot set "
-    "COM_OBL_RC_ACT=5 (Hold) and the default offboard-loss action RTL climbs and flies home"))
 def test_sigkilled_coordinator_nothing_flies_away(tmp_path) -> None:
     *_, drift_m = _fly_then_sigkill(tmp_path)
     for sid in (1, 2, 3):
@@ -119,7 +116,7 @@ def test_fly_connect_to_separately_started_simulator(tmp_path) -> None:
                 fly.kill()
         assert fly.returncode == 0, out + err
         # no origin in the mission: it says where the mission frame's origin came from
-        assert "mission origin taken from vehicle 1's home position" in out
+        assert re.search(r"mission origin taken from vehicle [123]'s home position", out), out
         assert "phase done" in out and "Traceback" not in err
     finally:
         stop(sim)

@@ -16,7 +16,9 @@ from gcs_swarm.mission.loader import load_mission
 pytestmark = pytest.mark.integration
 
 MISSIONS = Path(__file__).parents[2] / "missions/paper"
-SPEED = 10.0
+#: 10x flies too, but on a loaded 2-core machine a 0.1 s stall of the coordinator is then a
+#: full COM_OF_LOSS_T (1 s) without setpoints and PX4's offboard-loss failsafe takes over
+SPEED = 5.0
 D_C = 0.5
 
 
@@ -73,9 +75,6 @@ def test_crop_field_is_covered_with_the_papers_turns(tmp_path, form) -> None:
     assert np.linalg.norm(data[:, 5:8], axis=1).max() <= 3.5
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "sim-bridge denies MAV_CMD_INJECT_FAILURE (SYS_FAILURE_EN stays 0): its PARAM_SET handler "
-    "gets param_id as bytes from gcs_swarm.mavlink.codec and ignores the write"))
 def test_case5_survivors_repartition_after_each_loss(tmp_path) -> None:
     mission_path = MISSIONS / "case5-failures.yaml"
     out = tmp_path / "out"
