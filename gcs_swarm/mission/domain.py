@@ -144,7 +144,56 @@ class PathTask:
     field_m: FloatArray | None = None  # (j, 3) ground polygon
 
 
-Task = BarrierTask | SweepTask | PathTask
+@dataclass(frozen=True)
+class Obstacle:
+    """A known obstacle (pole, tree, pivot): ground outline in the mission frame, height AGL.
+
+    A point obstacle has a one-vertex outline; ``inflate_m`` is the keep-out margin around it.
+    """
+
+    outline_m: FloatArray  # (k, 2) x, y ENU; k = 1 for a point
+    height_m: float
+    inflate_m: float = 2.0
+
+
+@dataclass(frozen=True)
+class Camera:
+    """The survey camera. Either the ground footprint is given directly, or the sensor.
+
+    With a sensor, footprint width = sensor_width_mm * altitude / focal_length_mm and the
+    ground sampling distance = footprint / image_width_px (QGroundControl's calculator).
+    """
+
+    footprint_width_m: float | None = None
+    sensor_width_mm: float | None = None
+    focal_length_mm: float | None = None
+    image_width_px: int | None = None
+
+
+@dataclass(frozen=True)
+class SurveyTask:
+    """Cover a ground field with the team's camera footprints (issue 5), in the mission frame.
+
+    The planner turns it into F(t): a horizontal rectangle at ``altitude_m`` whose across-track
+    width is n x footprint x (1 - side_overlap), moved along a boustrophedon path of lanes.
+    """
+
+    field_m: FloatArray  # (k, 2) field boundary, x, y ENU
+    altitude_m: float  # above ground level (the mission origin's ground)
+    footprint_width_m: float  # resolved from the camera at altitude
+    side_overlap: float  # 0..1
+    speed_m_s: float  # g0
+    exclusions_m: tuple[FloatArray, ...] = ()  # (k, 2) polygons to skip
+    obstacles: tuple[Obstacle, ...] = ()
+    lane_heading_deg: float | None = None  # compass heading of the lanes; None = auto
+    headland_m: float = 0.0  # turn margin inside the field boundary
+    max_accel_m_s2: float = 0.5
+    camera: Camera = field(default_factory=Camera)
+    gsd_cm_px: float | None = None  # ground sampling distance, when the sensor is known
+    ceiling_m: float = 120.0  # legal altitude ceiling AGL
+
+
+Task = BarrierTask | SweepTask | PathTask | SurveyTask
 
 
 @dataclass(frozen=True)
