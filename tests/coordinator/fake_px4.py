@@ -53,9 +53,13 @@ class FakePx4:
                 out.append(self._ack(msg.command, self._command(msg, now_s)))
             elif t == "SET_POSITION_TARGET_LOCAL_NED":
                 self.sp, self.sp_time_s = msg, now_s
-            elif t == "PARAM_REQUEST_READ":
+            elif t in ("PARAM_REQUEST_READ", "PARAM_SET"):
+                name = msg.param_id
+                name = name.encode() if isinstance(name, str) else bytes(name)
+                value = msg.param_value if t == "PARAM_SET" else self.of_loss_t_s
+                ptype = msg.param_type if t == "PARAM_SET" else 9
                 out.append(self.packer.pack(mavlink2.MAVLink_param_value_message(
-                    bytes(msg.param_id), self.of_loss_t_s, 9, 2, 0)))
+                    name, value, ptype, 2, 0)))
         return out
 
     def _command(self, msg: MAVLinkMessage, now_s: float) -> int:
