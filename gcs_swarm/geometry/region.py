@@ -155,9 +155,13 @@ class PlanarRegion:
 
     def _init_parts(
         self, verts: FloatArray, poly_b: FloatArray, rot: FloatArray, origin: FloatArray,
-        area_m2: float,
+        area_m2: float, outline_cache: dict[str, object] | None = None,
     ) -> None:
+        # per-outline constants of the partition code, shared by translated copies
+        self.outline_cache: dict[str, object] = {} if outline_cache is None else outline_cache
         self._rot = _readonly(rot)
+        self._rot2 = _readonly(np.ascontiguousarray(rot[:, :2]))
+        self._rot2_t = _readonly(np.ascontiguousarray(rot[:, :2].T))
         self._origin = _readonly(origin)
         self.vertices_m = _readonly(verts)
         self.polygon_b = _readonly(poly_b)
@@ -190,13 +194,13 @@ class PlanarRegion:
     def project_b(self, pos_m: ArrayLike) -> FloatArray:
         """World positions (N, 3) m -> their projections onto the plane, in {B} (N, 2) (S1-S2)."""
         p = np.atleast_2d(np.asarray(pos_m, dtype=np.float64))
-        return (p - self._origin) @ self._rot[:, :2]
+        return (p - self._origin) @ self._rot2
 
     def to_world(self, pts_b: ArrayLike) -> FloatArray:
         """{B} points (N, 2) (on the plane) or (N, 3) -> world positions (N, 3) m (S4)."""
         q = np.atleast_2d(np.asarray(pts_b, dtype=np.float64))
         if q.shape[1] == 2:
-            return self._origin + q @ self._rot[:, :2].T
+            return self._origin + q @ self._rot2_t
         return self._origin + q @ self._rot.T
 
     # --- 2D queries in {B} -----------------------------------------------------------------
@@ -239,6 +243,7 @@ class PlanarRegion:
         off = np.asarray(offset_m, dtype=np.float64).reshape(3)
         obj = PlanarRegion.__new__(PlanarRegion)
         obj._init_parts(
-            self.vertices_m + off, self.polygon_b, self._rot, self._origin + off, self.area_m2
+            self.vertices_m + off, self.polygon_b, self._rot, self._origin + off, self.area_m2,
+            self.outline_cache,
         )
         return obj

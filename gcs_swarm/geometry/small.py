@@ -10,6 +10,13 @@ a dozen vehicles costs a few dozen numpy calls and no Delaunay triangulation:
   R_k + u (R_k+1 - R_k) is closer to i than to every j (one interval: a line meets a convex
   Voronoi cell once).
 
+Speed (n ~ 10 costs ~50 numpy calls on arrays of a few thousand elements): every signed
+offset of an outline vertex from a bisector is a difference of per-generator terms,
+n_ij . R_k - c_ij = H_jk - H_ik and t_ij . (R_k - m_ij) = K_jk - K_ik - cross(p_j, p_i), so
+one (N, 3) @ (3, 2 l) product and one broadcast subtraction give them all (`SmallRegion`
+holds the per-outline matrix). Unused interval ends are a large finite number (not inf) so
+that empty intervals contribute exact zeros without masking.
+
 Exact for any input with distinct generators, including two vehicles and collinear ones.
 """
 
@@ -20,69 +27,127 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
+_BIG = 1e200  # "no bound"; finite so that 0 * (hi + lo) stays 0 (and _BIG * |p_j - p_i|^2 too)
+_PERP = np.array([1.0, -1.0])  # (y, x) * _PERP = (y, -x): cross(v, w) = v . perp(w)
+_TRIU: dict[int, NDArray[np.bool_]] = {}
+_EYE: dict[int, FloatArray] = {}
+_DIAG_INF: dict[int, FloatArray] = {}
+
+
+class SmallRegion:
+    """Per-outline constants of the small path (depend only on the {B} outline, so a
+    translated region shares them). poly_b: (l, 2) counter-clockwise outline, metres."""
+
+    def __init__(self, poly_b: FloatArray) -> None:
+        l = len(poly_b)
+        nxt = np.roll(np.arange(l), -1)
+        r0, r1 = poly_b, poly_b[nxt]
+        self.l = l
+        self.half = l // 2
+        self.poly_b = poly_b
+        self.seg = r1 - r0  # (l, 2)
+        # d @ offsets = (n_ij . R_k, t_ij . R_k) for d = p_j - p_i (t = perp(d), unnormalised)
+        self.offsets = np.concatenate([r0.T, np.stack([r0[:, 1], -r0[:, 0]])], axis=1)
+        # ... taken at R_k and R_k+1 from the same products, so that a vertex's side of a
+        # bisector is one number for both of its edges (crossings pair up)
+        self.columns = np.concatenate([np.arange(l), nxt, l + np.arange(l), l + nxt])
+        # cross(R_k - p, seg_k) = cross(R_k, seg_k) - p @ seg_perp
+        self.cross_r_seg = r0[:, 0] * self.seg[:, 1] - r0[:, 1] * self.seg[:, 0]
+        self.seg_perp = np.stack([self.seg[:, 1], -self.seg[:, 0]])  # (2, l)
+
+
+def upper_mask(n: int) -> NDArray[np.bool_]:
+    """(n, n) bool, True strictly above the diagonal (cached per n)."""
+    mask = _TRIU.get(n)
+    if mask is None:
+        mask = _TRIU[n] = np.triu(np.ones((n, n), dtype=bool), k=1)
+    return mask
+
+
+def _eye(n: int) -> FloatArray:
+    eye = _EYE.get(n)
+    if eye is None:
+        eye = _EYE[n] = np.eye(n)
+    return eye
+
+
+def _diag_inf(n: int) -> FloatArray:
+    diag = _DIAG_INF.get(n)
+    if diag is None:
+        diag = _DIAG_INF[n] = np.diag(np.full(n, np.inf))
+    return diag
+
 
 def small_cell_moments(
-    poly_b: FloatArray, nxt: NDArray[np.intp], pts_b: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+    reg: SmallRegion, pts_b: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, float]:
     """Return (mass (N,) m^2, first moment about each generator (N, 2) m^3, Voronoi edge length
-    inside the region (N, N) m) for distinct generators pts_b (N, 2) and the counter-clockwise
-    region outline poly_b (l, 2); nxt[k] = (k + 1) % l."""
-    x, y = pts_b[:, 0], pts_b[:, 1]
-    dx = x[None, :] - x[:, None]  # dx[i, j] = x_j - x_i
-    dy = y[None, :] - y[:, None]
-    nn = dx * dx + dy * dy
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # Voronoi edge extent: s a_ijk <= b_ijk for every k
-        a = dx[:, :, None] * dy[:, None, :] - dy[:, :, None] * dx[:, None, :]
-        b = 0.5 * (dx[None, :, :] * dx[:, None, :] + dy[None, :, :] * dy[:, None, :])
-        ratio = b / a
-        s_hi = np.where(a > 0.0, ratio, np.inf).min(axis=2)
-        s_lo = np.where(a < 0.0, ratio, -np.inf).max(axis=2)
-        # a == 0 (k on the line i j; also -0.0, hence no sign tricks): blocks if k is between
-        s_hi[((a == 0.0) & (b < 0.0)).any(axis=2)] = -np.inf
-        # crossings of each bisector with the outline
-        nvec = np.stack([dx, dy], axis=2)
-        tvec = np.stack([-dy, dx], axis=2)
-        sq = x * x + y * y
-        c = 0.5 * (sq[None, :] - sq[:, None])  # m_ij . n_ij
-        seg = poly_b[nxt] - poly_b
-        d0 = nvec @ poly_b.T - c[:, :, None]  # (N, N, l) signed offsets of the vertices
-        d1 = d0[:, :, nxt]
-        side = d0 >= 0.0
-        crosses = side != side[:, :, nxt]
-        u = d0 / (d0 - d1)
-        mt = 0.5 * (  # m_ij . t_ij
-            (x[None, :] + x[:, None]) * -dy + (y[None, :] + y[:, None]) * dx
-        )
-        s = (tvec @ poly_b.T - mt[:, :, None] + u * (tvec @ seg.T)) / nn[:, :, None]
-        s_sorted = np.sort(np.where(crosses, s, np.inf), axis=2)
-        half = len(poly_b) // 2
-        lo = np.maximum(s_sorted[:, :, 0 : 2 * half : 2], s_lo[:, :, None])
-        hi = np.minimum(s_sorted[:, :, 1 : 2 * half : 2], s_hi[:, :, None])
-        inside = hi > lo
-        lo = np.where(inside, lo, 0.0)
-        hi = np.where(inside, hi, 0.0)
-        length = (hi - lo).sum(axis=2)
-        quad = (hi * hi - lo * lo).sum(axis=2)
+    inside the region (N, N) m, smallest squared generator separation m^2) for generators
+    pts_b (N, 2). The first three are valid only if the generators are distinct (separation
+    > 0); the caller spreads ties apart and calls again otherwise."""
+    n = len(pts_b)
+    l = reg.l
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        d = pts_b[None, :, :] - pts_b[:, None, :]  # d[i, j] = p_j - p_i
+        dx, dy = d[:, :, 0], d[:, :, 1]
+        nn = dx * dx + dy * dy
+        min_sep2 = float((nn + _diag_inf(n)).min())
+        # Voronoi edge extent: s a_ijk <= b_ijk for every k, as [k, i, j] arrays from one
+        # batched product (a = cross(p_i - p_k, p_j - p_k), 2 b = (p_i - p_k) . (p_j - p_k));
+        # reductions run over the first axis (fast in numpy)
+        d_perp = d[:, :, ::-1] * _PERP
+        ab = d @ np.concatenate([d.transpose(0, 2, 1), d_perp.transpose(0, 2, 1)], axis=2)
+        a = ab[:, :, n:] + 0.0  # + 0.0 turns -0.0 into +0.0, so b / a = -inf if a == 0 > b
+        ratio = ab[:, :, :n] / a  # 2 b / a; nan for k = i, j (a = b = 0): fmin / fmax skip it
+        # a == 0 (k on the line i j) blocks if b < 0 (k between i and j): ratio is then -inf
+        s_hi = 0.5 * np.fmin.reduce(np.where(a >= 0.0, ratio, _BIG), axis=0, initial=_BIG)
+        s_lo = 0.5 * np.fmax.reduce(np.where(a < 0.0, ratio, -_BIG), axis=0, initial=-_BIG)
+        # offsets of the outline vertices from each bisector: n_ij . (R - m_ij), t_ij . (R - m_ij)
+        sx = pts_b[None, :, 0] + pts_b[:, None, 0]  # 2 m_ij
+        sy = pts_b[None, :, 1] + pts_b[:, None, 1]
+        prod = (d.reshape(n * n, 2) @ reg.offsets)[:, reg.columns].reshape(n, n, 4 * l)
+        off_n = prod[:, :, : 2 * l] - (0.5 * (dx * sx + dy * sy))[:, :, None]  # [R_k, R_k+1]
+        off_t = prod[:, :, 2 * l :] - (0.5 * (dx * sy - dy * sx))[:, :, None]
+        d0, d1 = off_n[:, :, :l], off_n[:, :, l:]
+        e0, e1 = off_t[:, :, :l], off_t[:, :, l:]
+        side = off_n >= 0.0
+        crosses = side[:, :, :l] != side[:, :, l:]
+        den = d0 - d1
+        u = d0 / den
+        s = e0 + u * (e1 - e0)  # = s nn along the unnormalised tangent
+        s_sorted = np.sort(np.where(crosses, s, _BIG), axis=2)
+        nn_s = nn + _eye(n)
+        lo = np.maximum(s_sorted[:, :, 0 : 2 * reg.half : 2],
+                        np.minimum(s_lo * nn_s, _BIG)[:, :, None])
+        hi = np.minimum(s_sorted[:, :, 1 : 2 * reg.half : 2],
+                        np.maximum(s_hi * nn_s, -_BIG)[:, :, None])
+        diff = np.maximum(hi - lo, 0.0)
+        length = diff.sum(axis=2) / nn_s
+        quad = (diff * (hi + lo)).sum(axis=2) / (nn_s * nn_s)
         length = 0.5 * (length + length.T)  # the same segment seen from i and from j
-        w = 0.5 * nn
-        area2 = (w * length).sum(axis=1)
-        mom_x = (w * (dx * length - dy * quad)).sum(axis=1)
-        mom_y = (w * (dy * length + dx * quad)).sum(axis=1)
+        wl = (0.5 * nn) * length
+        wq = (0.5 * nn) * quad
+        area2 = wl.sum(axis=1)
+        # sum_j wl_ij n_ij + wq_ij t_ij with n_ij = d[i, j], t_ij = perp(d[i, j])
+        mom = (wl[:, :, None] * d).sum(axis=1)
+        mq = (wq[:, :, None] * d).sum(axis=1)
+        mom[:, 0] -= mq[:, 1]
+        mom[:, 1] += mq[:, 0]
         # region outline pieces: u in [u_lo, u_hi] on edge k is closer to i than to all j
-        alpha = nvec @ seg.T  # (N, N, l)
-        beta = -d0
-        ratio_u = beta / alpha
-        u_hi = np.where(alpha > 0.0, ratio_u, 1.0).min(axis=1, initial=1.0)
-        u_lo = np.where(alpha < 0.0, ratio_u, 0.0).max(axis=1, initial=0.0)
-        u_hi[((alpha == 0.0) & (beta < 0.0)).any(axis=1)] = -1.0  # edge parallel, j closer
-    du = np.maximum(u_hi - u_lo, 0.0)  # (N, l)
-    rel = poly_b[None, :, :] - pts_b[:, None, :]  # (N, l, 2)
-    cr = du * (rel[:, :, 0] * seg[:, 1] - rel[:, :, 1] * seg[:, 0])
+        # (n_ij . seg_k = -den_ij; den == 0: edge parallel to the bisector, j closer if
+        # d0 > 0). Pair (i, j) is read at [j, i] (d0, den change sign, u does not) so that the
+        # reductions over j run over the first axis.
+        u_hi = np.minimum.reduce(np.where(den > 0.0, u, 1.0), axis=0)
+        u_lo = np.maximum.reduce(np.where(den < 0.0, u, 0.0), axis=0)
+        u_hi = np.minimum(u_hi, 1.0)
+        u_lo = np.maximum(u_lo, 0.0)
+        blocked = np.logical_or.reduce((den == 0.0) & (d0 < 0.0), axis=0)
+    du = np.where(blocked, 0.0, np.maximum(u_hi - u_lo, 0.0))  # (N, l)
+    cr = du * (reg.cross_r_seg - pts_b @ reg.seg_perp)
+    cr_sum = cr.sum(axis=1)
+    area2 += cr_sum
     us = np.where(du > 0.0, u_lo + u_hi, 0.0)
-    area2 = area2 + cr.sum(axis=1)
-    mom_x = mom_x + (cr * (2.0 * rel[:, :, 0] + us * seg[:, 0])).sum(axis=1)
-    mom_y = mom_y + (cr * (2.0 * rel[:, :, 1] + us * seg[:, 1])).sum(axis=1)
+    mom += 2.0 * (cr @ reg.poly_b - cr_sum[:, None] * pts_b) + (cr * us) @ reg.seg
     mass: FloatArray = 0.5 * area2
-    moment: FloatArray = np.column_stack([mom_x, mom_y]) / 6.0
-    return mass, moment, length * np.sqrt(nn)
+    moment: FloatArray = mom / 6.0
+    return mass, moment, length * np.sqrt(nn), min_sep2

@@ -29,7 +29,7 @@ from gcs_swarm.geometry.moments import cell_moments
 from gcs_swarm.geometry.pairs import SMALL_N, EdgeSet, voronoi_edges
 from gcs_swarm.geometry.quadrature import Density, polygon_mass_centroid, ring_moments
 from gcs_swarm.geometry.region import PlanarRegion
-from gcs_swarm.geometry.small import small_cell_moments
+from gcs_swarm.geometry.small import SmallRegion, small_cell_moments, upper_mask
 from gcs_swarm.geometry.ties import break_ties, tie_tol_m
 
 FloatArray = NDArray[np.float64]
@@ -88,13 +88,23 @@ def _edges_without_ties(region: PlanarRegion, pts_b: FloatArray) -> tuple[FloatA
     return pts_b, edges
 
 
-def _spread_small(region: PlanarRegion, pts_b: FloatArray) -> FloatArray:
-    """Spread coincident generators of a small swarm (all pairwise distances checked)."""
-    diff = pts_b[:, None, :] - pts_b[None, :, :]
-    d2 = (diff * diff).sum(axis=2) + np.diag(np.full(len(pts_b), np.inf))
-    if d2.min() < tie_tol_m(region) ** 2:
+def _small_region(region: PlanarRegion) -> SmallRegion:
+    reg = region.outline_cache.get("small")
+    if not isinstance(reg, SmallRegion):
+        reg = region.outline_cache["small"] = SmallRegion(region.polygon_b)
+    return reg
+
+
+def _small_moments(
+    region: PlanarRegion, pts_b: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Small-swarm path: (generators after tie-breaking, mass, moment, edge length (N, N))."""
+    reg = _small_region(region)
+    mass, moment, edge_len, min_sep2 = small_cell_moments(reg, pts_b)
+    if min_sep2 < tie_tol_m(region) ** 2:  # coincident generators: spread them, recompute
         pts_b, _ = break_ties(region, pts_b)
-    return pts_b
+        mass, moment, edge_len, _ = small_cell_moments(reg, pts_b)
+    return pts_b, mass, moment, edge_len
 
 
 def _neighbour_lists(n: int, i: IntArray, j: IntArray) -> list[IntArray]:
@@ -160,9 +170,8 @@ def partition_swarm(
     poly = region.polygon_b
     min_len = 1e-9 * region.scale_m
     if n <= SMALL_N:
-        pts_b = _spread_small(region, pts_b)
-        mass, moment, edge_len = small_cell_moments(poly, region.next_vertex, pts_b)
-        pairs = np.argwhere(np.triu(edge_len > min_len, k=1))
+        pts_b, mass, moment, edge_len = _small_moments(region, pts_b)
+        pairs = np.argwhere((edge_len > min_len) & upper_mask(n))
     else:
         pts_b, edges = _edges_without_ties(region, pts_b)
         mass, moment, shared = cell_moments(poly, pts_b, edges, min_len)
