@@ -85,10 +85,22 @@ def plot_trajectories_3d(path: Path, track: Track, regions: Sequence[PlanarRegio
     ax.set_ylabel("y north (m)")
     ax.set_zlabel("z up (m)")
     ax.set_title(title)
+    return _save(fig, path)
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _finish_time_plot(fig: plt.Figure, ax: plt.Axes, path: Path, ylabel: str, title: str) -> Path:
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    return _save(fig, path)
 
 
 def plot_control_norms(path: Path, track: Track, title: str, bound_m_s: float | None) -> Path:
@@ -100,28 +112,14 @@ def plot_control_norms(path: Path, track: Track, title: str, bound_m_s: float | 
     if bound_m_s is not None:
         ax.axhline(bound_m_s, color="k", ls="--", lw=0.8, label=f"bound {bound_m_s:.2f} m/s")
         ax.legend(loc="upper right")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("|u_i| (m/s)")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish_time_plot(fig, ax, path, "|u_i| (m/s)", title)
 
 
 def plot_cost(path: Path, t_s: FloatArray, cost: FloatArray, title: str) -> Path:
     """The locational cost H (eq. 8) over time."""
     fig, ax = plt.subplots(figsize=(9, 3.5))
     ax.plot(t_s, cost, lw=1.0)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("H (m^4)")
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _finish_time_plot(fig, ax, path, "H (m^4)", title)
 
 
 def plot_cells(path: Path, snapshots: Sequence[tuple[float, PlanarRegion, FloatArray,
@@ -155,7 +153,4 @@ def plot_cells(path: Path, snapshots: Sequence[tuple[float, PlanarRegion, FloatA
     for ax in axes.ravel()[len(snapshots):]:
         ax.axis("off")
     axes.ravel()[0].legend(loc="upper right", fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
