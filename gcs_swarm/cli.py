@@ -19,6 +19,26 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+def _port_pair(text: str) -> tuple[int, int]:
+    try:
+        api, remote = (int(p) for p in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected API,REMOTE ports, got {text!r}") from None
+    if not all(1 <= p <= 65535 for p in (api, remote)):
+        raise argparse.ArgumentTypeError(f"ports must be 1..65535, got {text!r}")
+    return api, remote
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="gcs-swarm", description=__doc__)
     parser.add_argument("--version", action="version", version=f"gcs-swarm {__version__}")
@@ -40,6 +60,11 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--signing-key", default=None, metavar="HEX",
                      help="MAVLink 2 signing key, 64 hex digits")
     fly.add_argument("--quiet", action="store_true", help="no live view")
+    fly.add_argument("--sim-ports", type=_port_pair, default=None, metavar="API,REMOTE",
+                     help="built-in simulator's first bound port and first remote port "
+                          "(default 14580,14540 like PX4 SITL)")
+    fly.add_argument("--connect-timeout", dest="connect_timeout_s", type=_positive_float,
+                     default=None, metavar="S", help="mission seconds to wait for the vehicles")
     return parser
 
 
