@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
 import matplotlib
 
@@ -14,6 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import shapely
+from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from numpy.typing import NDArray
 
@@ -26,13 +28,13 @@ FloatArray = NDArray[np.float64]
 REGION_COLOUR = "#f5d327"
 
 
-def _add_region(ax: plt.Axes, region: PlanarRegion, alpha: float = 0.35) -> None:
+def _add_region(ax: Axes3D, region: PlanarRegion, alpha: float = 0.35) -> None:
     poly = Poly3DCollection([region.vertices_m], alpha=alpha, facecolor=REGION_COLOUR,
                             edgecolor="#b08d00")
     ax.add_collection3d(poly)
 
 
-def _add_sweep_volume(ax: plt.Axes, task: SweepTask) -> None:
+def _add_sweep_volume(ax: Axes3D, task: SweepTask) -> None:
     """Draw the swept volume S as translucent prisms (the paper's yellow volume)."""
     for piece in task.volume:
         lo, hi = piece_extent(piece, task.axis)
@@ -47,20 +49,20 @@ def _add_sweep_volume(ax: plt.Axes, task: SweepTask) -> None:
         )
 
 
-def _equal_axes(ax: plt.Axes, pts: FloatArray) -> None:
+def _equal_axes(ax: Axes3D, pts: FloatArray) -> None:
     """Same scale on all three axes, each spanning only the data (plus a margin)."""
     lo, hi = pts.min(axis=0) - 0.5, pts.max(axis=0) + 0.5
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
-    ax.set_box_aspect(tuple(hi - lo))
+    ax.set_box_aspect((float(hi[0] - lo[0]), float(hi[1] - lo[1]), float(hi[2] - lo[2])))
 
 
 def plot_trajectories_3d(path: Path, track: Track, regions: Sequence[PlanarRegion],
                          title: str, sweep: SweepMotion | None = None) -> Path:
     """3D trajectories, the region(s) and final positions (figures 2, 4, 6, 8, 11)."""
     fig = plt.figure(figsize=(9, 7))
-    ax = fig.add_subplot(projection="3d")
+    ax = cast(Axes3D, fig.add_subplot(projection="3d"))
     if sweep is not None:
         _add_sweep_volume(ax, sweep.task)
     for region in regions:
