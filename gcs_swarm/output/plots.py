@@ -52,6 +52,11 @@ def _add_sweep_volume(ax: Axes3D, task: SweepTask) -> None:
 def _equal_axes(ax: Axes3D, pts: FloatArray) -> None:
     """Same scale on all three axes, each spanning only the data (plus a margin)."""
     lo, hi = pts.min(axis=0) - 0.5, pts.max(axis=0) + 0.5
+    # keep flat scenes (a field flown at 2 m) readable: z spans at least a quarter of x/y
+    min_z_span = 0.25 * float(max(hi[0] - lo[0], hi[1] - lo[1]))
+    if hi[2] - lo[2] < min_z_span:
+        lo[2] = max(0.0, lo[2]) if hi[2] - min_z_span < 0 else hi[2] - min_z_span
+        hi[2] = lo[2] + min_z_span
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_zlim(lo[2], hi[2])
