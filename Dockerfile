@@ -7,4 +7,4 @@ COPY missions ./missions
 RUN pip install --no-cache-dir .
 ENV MPLBACKEND=Agg
 ENTRYPOINT ["gcs-swarm"]
-CMD ["simulate", "missions/paper/case2-barrier-bounded.yaml", "--out", "/tmp/out"]
+CMD ["fly", "missions/paper/sitl-crop-field.yaml", "--speed", "5", "--out", "/tmp/out"]
