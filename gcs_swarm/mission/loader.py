@@ -8,6 +8,7 @@ from pydantic import ValidationError
 
 from gcs_swarm.errors import MissionError
 from gcs_swarm.mission.domain import Mission
+from gcs_swarm.mission.located import MissionWarning
 from gcs_swarm.mission.rules import build_mission
 from gcs_swarm.mission.schema import MissionDoc
 from gcs_swarm.mission.schema_errors import describe, mission_error_from_validation
@@ -35,13 +36,25 @@ def _read_text(file: str) -> str:
         raise MissionError(file, line, "", "not UTF-8 text") from None
 
 
+__all__ = ["MissionWarning", "load_mission", "load_mission_with_warnings"]
+
+
 def load_mission(path: str | os.PathLike[str]) -> Mission:
     """Parse, validate, and build the domain objects of the mission file at ``path``.
 
     Raises gcs_swarm.errors.MissionError (file, line, key_path, message) for every user
     mistake: unreadable file, YAML syntax errors, duplicate or unknown keys, wrong types,
     out-of-range values and cross-field rules. The file is named in messages as given.
+    Survey boundary files are read relative to the mission file's directory.
     """
+    return load_mission_with_warnings(path)[0]
+
+
+def load_mission_with_warnings(
+    path: str | os.PathLike[str],
+) -> tuple[Mission, list[MissionWarning]]:
+    """As ``load_mission``, plus the warnings (legal but unwise settings, e.g. a survey that
+    outlasts a battery), each located like a MissionError; ``gcs-swarm check`` prints them."""
     file = os.fspath(path)
     text = _read_text(file)
     data, lines = parse_yaml_with_lines(text, file)
@@ -55,4 +68,6 @@ def load_mission(path: str | os.PathLike[str]) -> Mission:
         doc = MissionDoc.model_validate(data)
     except ValidationError as exc:
         raise mission_error_from_validation(exc, data, lines, file) from None
-    return build_mission(doc, file, lines)
+    warnings: list[MissionWarning] = []
+    mission = build_mission(doc, file, lines, warnings)
+    return mission, warnings

@@ -7,8 +7,8 @@ polygon geometry, failures within the team and the mission time, connection URLs
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +30,8 @@ from gcs_swarm.mission.domain import (
     VehicleTeam,
     frozen_array,
 )
+from gcs_swarm.mission.located import MissionWarning, num
+from gcs_swarm.mission.located import Where as _Where
 from gcs_swarm.mission.schema import (
     ControlDoc,
     MissionDoc,
@@ -39,40 +41,48 @@ from gcs_swarm.mission.schema import (
     TaskDoc,
     VehiclesDoc,
 )
-from gcs_swarm.mission.yaml_lines import KeyPath, LineMap, dotted
+from gcs_swarm.mission.survey_rules import build_survey
+from gcs_swarm.mission.yaml_lines import KeyPath, LineMap
+
+__all__ = ["MissionWarning", "build_mission", "check_polygon", "num", "random_box_positions"]
 
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 # Cross-section coordinates (u, v) of each sweep axis: a right-handed cycle (domain.py).
 _CROSS_AXES = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
 
 
-def num(value: float) -> str:
-    """A number as the user would read it back: 4.0, 2.6, 20."""
-    return str(value) if isinstance(value, int) else repr(float(value))
+def build_mission(
+    doc: MissionDoc, file: str, lines: LineMap, warnings: list[MissionWarning] | None = None
+) -> Mission:
+    """Check the cross-field rules and build the frozen Mission (raises MissionError).
 
-
-@dataclass(frozen=True)
-class _Where:
-    """Builds MissionErrors located in one file."""
-
-    file: str
-    lines: LineMap
-
-    def error(self, path: KeyPath, message: str) -> MissionError:
-        return MissionError(self.file, self.lines.line_of(path), dotted(path), message)
-
-
-def build_mission(doc: MissionDoc, file: str, lines: LineMap) -> Mission:
-    """Check the cross-field rules and build the frozen Mission (raises MissionError)."""
+    Warnings (legal but probably unwise settings) are appended to ``warnings`` if given.
+    """
     where = _Where(file, lines)
-    if doc.frame == "geodetic":
-        raise where.error(("frame",), "'geodetic' is not supported yet (use 'local' ENU metres)")
+    if doc.frame == "geodetic" and doc.task.survey is None:
+        raise where.error(
+            ("frame",),
+            "'geodetic' is for survey tasks (barrier, sweep and path tasks are given in local "
+            "ENU metres: use frame: local, with an origin if needed)",
+        )
     team = _build_team(doc.vehicles, doc.seed, where)
     control = _build_control(doc.control, team, where)
-    task = _build_task(doc.task, team, control, where)
+    origin = None if doc.origin is None else Origin(doc.origin.lat, doc.origin.lon, doc.origin.alt)
+    task: Task
+    if doc.task.survey is not None and _task_names(doc.task) == ["survey"]:
+        survey = build_survey(
+            doc.task.survey, doc.frame, doc.origin, team, control, where, doc.vehicles.endurance
+        )
+        task, origin = survey.task, survey.origin
+        if team.footprint_width_m is None:
+            # Coverage figures read the team's footprint: the camera's at survey altitude.
+            team = dataclasses.replace(team, footprint_width_m=task.footprint_width_m)
+    else:
+        task = _build_task(doc.task, team, control, where)
     failures = _build_failures(doc, team, where)
     connections = _check_connections(doc.connections, where)
-    origin = None if doc.origin is None else Origin(doc.origin.lat, doc.origin.lon, doc.origin.alt)
+    if warnings is not None:
+        warnings.extend(where.warnings)
     return Mission(
         name=doc.name if doc.name is not None else Path(file).stem,
         source=file,
@@ -187,12 +197,19 @@ def check_polygon(vertices: Sequence[Sequence[float]], path: KeyPath, where: _Wh
     return frozen_array(vertices, (3,))
 
 
+_TASK_NAMES = ("barrier", "sweep", "path", "survey")
+
+
+def _task_names(doc: TaskDoc) -> list[str]:
+    return [name for name in _TASK_NAMES if getattr(doc, name) is not None]
+
+
 def _build_task(doc: TaskDoc, team: VehicleTeam, control: ControlConfig, where: _Where) -> Task:
-    given = [name for name in ("barrier", "sweep", "path") if getattr(doc, name) is not None]
+    given = _task_names(doc)
     if len(given) != 1:
         got = "none" if not given else " and ".join(given)
         at: KeyPath = ("task",) if not given else ("task", given[1])
-        error = where.error(at, f"expected exactly one of barrier, sweep, path; got {got}")
+        error = where.error(at, f"expected exactly one of {', '.join(_TASK_NAMES)}; got {got}")
         raise MissionError(error.file, error.line, "task", error.message)
     if doc.barrier is not None:
         polygon = check_polygon(doc.barrier.polygon, ("task", "barrier", "polygon"), where)

@@ -24,14 +24,15 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 
-def _vector_of(length: int) -> Callable[[object], object]:
+def _vector_of(length: int, names: str | None = None) -> Callable[[object], object]:
     """A before-check that a list has exactly ``length`` entries (clearer than too_short)."""
 
     def check(value: object) -> object:
         if isinstance(value, list) and len(value) != length:
-            raise PydanticCustomError(
-                "vector_length", "wrong length", {"expected": length, "actual": len(value)}
-            )
+            ctx: dict[str, object] = {"expected": length, "actual": len(value)}
+            if names is not None:
+                ctx["names"] = names
+            raise PydanticCustomError("vector_length", "wrong length", ctx)
         return value
 
     return check
@@ -42,6 +43,9 @@ Positive = Annotated[float, Field(gt=0)]
 Vec2 = Annotated[list[Number], BeforeValidator(_vector_of(2))]
 Vec3 = Annotated[list[Number], BeforeValidator(_vector_of(3))]
 PositiveVec3 = Annotated[list[Positive], BeforeValidator(_vector_of(3))]
+NonNegative = Annotated[float, Field(ge=0)]
+# A ground point: [lat, lon] degrees in frame geodetic, [x, y] ENU metres in frame local.
+GroundPoint = Annotated[list[Number], BeforeValidator(_vector_of(2, "[lat, lon] or [x, y]"))]
 
 
 class StrictModel(BaseModel):
@@ -114,6 +118,7 @@ class VehiclesDoc(StrictModel):
     sensing_range: Positive
     comm_range: Positive
     footprint_width: Positive | None = None
+    endurance: Positive | None = None  # s of flight per battery (survey estimate, warning only)
 
 
 class RepulsionDoc(StrictModel):
@@ -183,12 +188,96 @@ class PathDoc(StrictModel):
     field: list[Vec3] | None = None
 
 
+class BoundaryDoc(StrictModel):
+    """A polygon as a mapping: inline ``polygon`` or ``file`` (GeoJSON, KML/KMZ, QGC .plan).
+
+    ``name`` / ``role`` pick one feature of a GeoJSON file (properties.name / .role) or one
+    placemark of a KML file (by name); the default is the file's first polygon.
+    """
+
+    polygon: list[GroundPoint] | None = None
+    file: str | None = None
+    name: str | None = None
+    role: str | None = None
+
+
+def _boundary_form(value: object) -> str | None:
+    if isinstance(value, list):
+        return "list"
+    if isinstance(value, dict):
+        return "mapping"
+    return None
+
+
+Boundary = Annotated[
+    Annotated[list[GroundPoint], Tag("list")] | Annotated[BoundaryDoc, Tag("mapping")],
+    Discriminator(
+        _boundary_form,
+        custom_error_type="boundary_form",
+        custom_error_message=(
+            "expected a list of [lat, lon] (or [x, y]) vertices, {polygon: [...]} or "
+            "{file: field.geojson|.kml|.kmz|.plan}"
+        ),
+    ),
+]
+
+
+class ObstacleDoc(StrictModel):
+    """A point obstacle ``{at: [lat, lon], height}`` or a polygon ``{polygon: [...], height}``."""
+
+    at: GroundPoint | None = None
+    polygon: list[GroundPoint] | None = None
+    height: Positive  # m above ground
+    inflate: NonNegative = 2.0  # m keep-out margin around it
+
+
+class CameraDoc(StrictModel):
+    """``{footprint: m}`` or ``{sensor_width: mm, focal_length: mm, image_width: px}``."""
+
+    footprint: Positive | None = None
+    sensor_width: Positive | None = None
+    focal_length: Positive | None = None
+    image_width: Annotated[int, Field(ge=1)] | None = None
+
+
+def _heading(value: object) -> object:
+    # One clear sentence instead of pydantic's two (number branch and 'auto' branch).
+    if value == "auto":
+        return value
+    is_number = isinstance(value, int | float) and not isinstance(value, bool)
+    if not is_number or not 0 <= value < 360:  # type: ignore[operator]
+        raise PydanticCustomError("heading", "bad heading", {})
+    return value
+
+
+Heading = Annotated[float | Literal["auto"], BeforeValidator(_heading)]
+
+
+class SurveyDoc(StrictModel):
+    """``task: survey``: a ground field covered by the team's camera footprints (issue 5)."""
+
+    field: Boundary
+    exclusions: list[Boundary] = []
+    obstacles: list[ObstacleDoc] = []
+    altitude: Positive | None = None  # m AGL; or derived from gsd
+    gsd: Positive | None = None  # cm/px target ground sampling distance
+    ground_alt: Number | None = None  # m AMSL of the field (default origin altitude)
+    camera: CameraDoc
+    side_overlap: Annotated[float, Field(ge=0, le=0.9)] = 0.2
+    heading: Heading = "auto"
+    speed: Positive
+    headland: NonNegative = 0.0
+    max_accel: Positive = 0.5
+    ceiling: Positive = 120.0  # m AGL legal ceiling
+
+
 class TaskDoc(StrictModel):
-    """Exactly one of ``barrier``, ``sweep`` or ``path`` (checked in rules)."""
+    """Exactly one of ``barrier``, ``sweep``, ``path`` or ``survey`` (checked in rules)."""
 
     barrier: BarrierDoc | None = None
     sweep: SweepDoc | None = None
     path: PathDoc | None = None
+    survey: SurveyDoc | None = None
 
 
 class FailureDoc(StrictModel):

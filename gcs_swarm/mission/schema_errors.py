@@ -99,12 +99,17 @@ def _message(kind: str, ctx: dict[str, Any], value: object, pydantic_msg: str) -
         return f"{text} (did you mean {suggestion!r}?)" if suggestion else text
     if kind == "vector_length":
         names = {2: " [u, v]", 3: " [x, y, z]"}.get(int(ctx["expected"]), "")
+        if "names" in ctx:
+            names = f" {ctx['names']}"
         return f"expected {ctx['expected']} numbers{names}, got {ctx['actual']}"
     if kind in {"too_short", "too_long"}:
         bound = ctx.get("min_length") if kind == "too_short" else ctx.get("max_length")
         side = "at least" if kind == "too_short" else "at most"
         return f"expected {side} {bound} items, got {ctx.get('actual_length')}"
-    if kind == "positions_form":
+    if kind == "heading":
+        return (f"expected a compass heading in degrees, 0 <= heading < 360 (0 = north, "
+                f"90 = east), or 'auto'; got {describe(value)}")
+    if kind in {"positions_form", "boundary_form"}:
         return f"{pydantic_msg}, got {describe(value)}"
     return pydantic_msg  # anything unforeseen still reads as pydantic's own sentence
 

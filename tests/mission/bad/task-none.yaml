@@ -1,4 +1,4 @@
-# expect: task: expected exactly one of barrier, sweep, path; got none
+# expect: task: expected exactly one of barrier, sweep, path, survey; got none
 name: bad
 duration: 30
 vehicles:

@@ -1,4 +1,4 @@
-# expect: task: expected exactly one of barrier, sweep, path; got barrier and path
+# expect: task: expected exactly one of barrier, sweep, path, survey; got barrier and path
 name: bad
 duration: 30
 vehicles:

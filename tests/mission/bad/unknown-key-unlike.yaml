@@ -1,4 +1,4 @@
-# expect: vehicles.colour: unknown key (expected one of: count, initial_positions, max_speed, sensing_range, comm_range, footprint_width)
+# expect: vehicles.colour: unknown key (expected one of: count, initial_positions, max_speed, sensing_range, comm_range, footprint_width, endurance)
 name: bad
 duration: 30
 vehicles:

@@ -1,4 +1,4 @@
-# expect: frame: 'geodetic' is not supported yet (use 'local' ENU metres)
+# expect: frame: 'geodetic' is for survey tasks (barrier, sweep and path tasks are given in local ENU metres: use frame: local, with an origin if needed)
 name: bad
 frame: geodetic  # <-
 duration: 30
