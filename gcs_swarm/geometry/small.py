@@ -50,7 +50,8 @@ class SmallRegion:
         self.offsets = np.concatenate([r0.T, np.stack([r0[:, 1], -r0[:, 0]])], axis=1)
         # ... taken at R_k and R_k+1 from the same products, so that a vertex's side of a
         # bisector is one number for both of its edges (crossings pair up)
-        self.columns = np.concatenate([np.arange(l), nxt, l + np.arange(l), l + nxt])
+        cols = np.concatenate([np.arange(l), nxt, l + np.arange(l), l + nxt])
+        self.offsets_t = np.ascontiguousarray(self.offsets[:, cols].T)  # (4 l, 2)
         # cross(R_k - p, seg_k) = cross(R_k, seg_k) - p @ seg_perp
         self.cross_r_seg = r0[:, 0] * self.seg[:, 1] - r0[:, 1] * self.seg[:, 0]
         self.seg_perp = np.stack([self.seg[:, 1], -self.seg[:, 0]])  # (2, l)
@@ -105,25 +106,26 @@ def small_cell_moments(
         # offsets of the outline vertices from each bisector: n_ij . (R - m_ij), t_ij . (R - m_ij)
         sx = pts_b[None, :, 0] + pts_b[:, None, 0]  # 2 m_ij
         sy = pts_b[None, :, 1] + pts_b[:, None, 1]
-        prod = (d.reshape(n * n, 2) @ reg.offsets)[:, reg.columns].reshape(n, n, 4 * l)
-        off_n = prod[:, :, : 2 * l] - (0.5 * (dx * sx + dy * sy))[:, :, None]  # [R_k, R_k+1]
-        off_t = prod[:, :, 2 * l :] - (0.5 * (dx * sy - dy * sx))[:, :, None]
-        d0, d1 = off_n[:, :, :l], off_n[:, :, l:]
-        e0, e1 = off_t[:, :, :l], off_t[:, :, l:]
+        # rows: vertex slots, columns: pairs p = i n + j (contiguous rows, fast first-axis
+        # reductions)
+        prod = reg.offsets_t @ d.reshape(n * n, 2).T  # (4 l, N N)
+        off_n = prod[: 2 * l] - (0.5 * (dx * sx + dy * sy)).reshape(-1)  # [R_k; R_k+1]
+        off_t = prod[2 * l :] - (0.5 * (dx * sy - dy * sx)).reshape(-1)
+        d0, d1 = off_n[:l], off_n[l:]
+        e0, e1 = off_t[:l], off_t[l:]
         side = off_n >= 0.0
-        crosses = side[:, :, :l] != side[:, :, l:]
+        crosses = side[:l] != side[l:]
         den = d0 - d1
         u = d0 / den
         s = e0 + u * (e1 - e0)  # = s nn along the unnormalised tangent
-        s_sorted = np.sort(np.where(crosses, s, _BIG), axis=2)
+        s_sorted = np.sort(np.where(crosses, s, _BIG), axis=0)
         nn_s = nn + _eye(n)
-        lo = np.maximum(s_sorted[:, :, 0 : 2 * reg.half : 2],
-                        np.minimum(s_lo * nn_s, _BIG)[:, :, None])
-        hi = np.minimum(s_sorted[:, :, 1 : 2 * reg.half : 2],
-                        np.maximum(s_hi * nn_s, -_BIG)[:, :, None])
+        lo = np.maximum(s_sorted[0 : 2 * reg.half : 2], np.minimum(s_lo * nn_s, _BIG).reshape(-1))
+        hi = np.minimum(s_sorted[1 : 2 * reg.half : 2],
+                        np.maximum(s_hi * nn_s, -_BIG).reshape(-1))
         diff = np.maximum(hi - lo, 0.0)
-        length = diff.sum(axis=2) / nn_s
-        quad = (diff * (hi + lo)).sum(axis=2) / (nn_s * nn_s)
+        length = np.add.reduce(diff, axis=0).reshape(n, n) / nn_s
+        quad = np.add.reduce(diff * (hi + lo), axis=0).reshape(n, n) / (nn_s * nn_s)
         length = 0.5 * (length + length.T)  # the same segment seen from i and from j
         wl = (0.5 * nn) * length
         wq = (0.5 * nn) * quad
@@ -135,19 +137,18 @@ def small_cell_moments(
         mom[:, 1] += mq[:, 0]
         # region outline pieces: u in [u_lo, u_hi] on edge k is closer to i than to all j
         # (n_ij . seg_k = -den_ij; den == 0: edge parallel to the bisector, j closer if
-        # d0 > 0). Pair (i, j) is read at [j, i] (d0, den change sign, u does not) so that the
-        # reductions over j run over the first axis.
-        u_hi = np.minimum.reduce(np.where(den > 0.0, u, 1.0), axis=0)
-        u_lo = np.maximum.reduce(np.where(den < 0.0, u, 0.0), axis=0)
-        u_hi = np.minimum(u_hi, 1.0)
-        u_lo = np.maximum(u_lo, 0.0)
-        blocked = np.logical_or.reduce((den == 0.0) & (d0 < 0.0), axis=0)
-    du = np.where(blocked, 0.0, np.maximum(u_hi - u_lo, 0.0))  # (N, l)
-    cr = du * (reg.cross_r_seg - pts_b @ reg.seg_perp)
-    cr_sum = cr.sum(axis=1)
+        # d0 > 0). Pair (i, j) is read at [k, j, i] (d0, den change sign, u does not) so that
+        # the reductions over j run over a leading axis. Results are (l, N).
+        den3, u3 = den.reshape(l, n, n), u.reshape(l, n, n)
+        u_hi = np.minimum(np.minimum.reduce(np.where(den3 > 0.0, u3, 1.0), axis=1), 1.0)
+        u_lo = np.maximum(np.maximum.reduce(np.where(den3 < 0.0, u3, 0.0), axis=1), 0.0)
+        blocked = np.logical_or.reduce((den3 == 0.0) & (d0.reshape(l, n, n) < 0.0), axis=1)
+    du = np.where(blocked, 0.0, np.maximum(u_hi - u_lo, 0.0))  # (l, N)
+    cr = du * (reg.cross_r_seg[:, None] - reg.seg_perp.T @ pts_b.T)
+    cr_sum = cr.sum(axis=0)
     area2 += cr_sum
     us = np.where(du > 0.0, u_lo + u_hi, 0.0)
-    mom += 2.0 * (cr @ reg.poly_b - cr_sum[:, None] * pts_b) + (cr * us) @ reg.seg
+    mom += 2.0 * (cr.T @ reg.poly_b - cr_sum[:, None] * pts_b) + (cr * us).T @ reg.seg
     mass: FloatArray = 0.5 * area2
     moment: FloatArray = mom / 6.0
     return mass, moment, length * np.sqrt(nn), min_sep2
