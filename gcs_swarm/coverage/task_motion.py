@@ -5,11 +5,13 @@ from __future__ import annotations
 from gcs_swarm.coverage.motion import RegionMotion, StaticRegion, WaypointPath
 from gcs_swarm.coverage.sweep import SweepMotion
 from gcs_swarm.geometry.region import PlanarRegion
-from gcs_swarm.mission.domain import BarrierTask, PathTask, SweepTask, Task
+from gcs_swarm.mission.domain import BarrierTask, PathTask, SurveyTask, SweepTask, Task
 
 
-def motion_for(task: Task) -> RegionMotion:
-    """The region motion of a task: static barrier, swept cross-section, or waypoint path."""
+def motion_for(task: Task, n_vehicles: int | None = None) -> RegionMotion:
+    """The region motion of a task: static barrier, swept cross-section, waypoint path, or
+    a planned survey (`gcs_swarm.survey.planner`), whose F(t) width depends on the team size
+    ``n_vehicles`` (required for a survey, ignored otherwise)."""
     if isinstance(task, BarrierTask):
         return StaticRegion(PlanarRegion(task.vertices_m))
     if isinstance(task, SweepTask):
@@ -18,4 +20,10 @@ def motion_for(task: Task) -> RegionMotion:
         return WaypointPath(
             PlanarRegion(task.vertices_m), task.waypoints_m, task.speed_m_s, task.max_accel_m_s2
         )
+    if isinstance(task, SurveyTask):
+        if n_vehicles is None:
+            raise ValueError("a survey's F(t) depends on the team size: pass n_vehicles")
+        from gcs_swarm.survey.planner import plan_survey  # shapely planning: load on use
+
+        return plan_survey(task, n_vehicles).motion
     raise TypeError(f"unknown task type {type(task).__name__}")

@@ -1,0 +1,332 @@
+"""Survey planner (issue 5): a SurveyTask and a team size -> F(t) over a boustrophedon.
+
+F(t) is a horizontal rectangle at the survey altitude, ``swath_width_m`` = n x footprint x
+(1 - side_overlap) across the lanes (the n Voronoi cells across it are then one overlapped
+footprint apart) and ``depth_m`` = footprint / 2 along them, translated by a `WaypointPath`
+along the lanes at g0 with bounded acceleration, stopping at every corner.
+
+Why depth = footprint / 2: lanes end half a depth (footprint / 4) inside the field, so F(t)
+never leaves the field along-track while every camera (reaching footprint / 2 ahead of its
+vehicle) still overlaps the field's edge by footprint / 4, a margin for tracking lag. The
+ground swept by F(t) is inside what the cameras see (cells are w/n x depth, the footprint is
+at least that), so the planner's coverage arguments are made with F(t) alone.
+
+All positions are mission-frame ENU metres; headings are compass degrees (0 = lanes running
+north, 90 = east), taken modulo 180.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from shapely.geometry import MultiPoint, Point, Polygon
+from shapely.geometry.base import BaseGeometry
+from shapely.ops import unary_union
+
+from gcs_swarm.coverage.motion import TrapezoidProfile, WaypointPath
+from gcs_swarm.geometry.region import PlanarRegion
+from gcs_swarm.mission.domain import SurveyTask
+from gcs_swarm.survey.cells import TrackFrame, cell_lanes, decompose, polygons_of, region_of
+from gcs_swarm.survey.routing import Router
+
+FloatArray = NDArray[np.float64]
+
+HEADING_STEP_DEG = 1.0  # brute-force resolution of `auto` (plus every field edge direction)
+_ROUTED_CANDIDATES = 6  # auto: fully route this many of the fewest-lane headings
+_SLIVER_M = 1e-4  # replan: uncovered strips thinner than this are float noise
+
+
+@dataclass(frozen=True)
+class SurveyPlan:
+    """A planned survey: lanes, the path of F(t)'s centre, and F(t) itself.
+
+    ``lanes`` are (2, 2) ENU segments in flight order and direction; ``path_m`` (k, 3) the
+    waypoints of F's centre (lanes joined by turns and transits) at the survey altitude;
+    ``motion`` moves ``region0`` (F(0), centred on ``path_m[0]``) along it from ``start_s``.
+    ``target`` is the ground region (shapely, ENU) the plan covers.
+    """
+
+    lanes: tuple[FloatArray, ...]
+    path_m: FloatArray
+    region0: PlanarRegion
+    motion: WaypointPath
+    lane_count: int
+    turn_count: int
+    swath_length_m: float  # sum of lane lengths
+    path_length_m: float  # lanes + turns + transits
+    duration_s: float
+    swath_width_m: float
+    heading_deg: float
+    depth_m: float
+    n_vehicles: int
+    start_s: float
+    task: SurveyTask
+    target: BaseGeometry
+
+
+def swath_width_m(task: SurveyTask, n_vehicles: int) -> float:
+    """The team's across-track width w = n x footprint x (1 - side_overlap), m."""
+    return n_vehicles * task.footprint_width_m * (1.0 - task.side_overlap)
+
+
+def _keep_out(task: SurveyTask) -> BaseGeometry:
+    zones: list[BaseGeometry] = [Polygon(z) for z in task.exclusions_m]
+    for obs in task.obstacles:
+        outline = np.asarray(obs.outline_m, dtype=float)
+        shape = Point(outline[0]) if len(outline) < 3 else Polygon(outline)
+        zones.append(shape.buffer(obs.inflate_m))
+    return unary_union(zones)
+
+
+def transit_region(task: SurveyTask) -> BaseGeometry:
+    """Where F's centre may travel between lanes: the field minus keep-out zones (ENU)."""
+    return Polygon(task.field_m).difference(_keep_out(task))
+
+
+def target_region(task: SurveyTask) -> BaseGeometry:
+    """The ground to cover: field minus headland, exclusions and inflated obstacles (ENU)."""
+    inner = Polygon(task.field_m).buffer(-task.headland_m, join_style="mitre")
+    return region_of(inner.difference(_keep_out(task)))
+
+
+def _rectangle(centre_m: FloatArray, frame: TrackFrame, width_m: float, depth_m: float,
+               altitude_m: float) -> FloatArray:
+    """(4, 3) counter-clockwise corners of F: depth along ``frame.along``, width across."""
+    u, v = frame.along * depth_m / 2.0, frame.across * width_m / 2.0
+    c = np.asarray(centre_m, dtype=float)[:2]
+    corners = np.array([c - u - v, c - u + v, c + u + v, c + u - v])
+    return np.column_stack([corners, np.full(4, altitude_m)])
+
+
+def _track_lanes(target: BaseGeometry, frame: TrackFrame, width_m: float,
+                 depth_m: float) -> list[list[FloatArray]]:
+    """Per boustrophedon cell, its lanes in the track frame (sorted across-track)."""
+    return [cell_lanes(c, width_m, depth_m) for c in decompose(frame.to_track(target))]
+
+
+_Entry = tuple[int, bool, bool]  # (cell index, lanes reversed, first lane flipped)
+
+
+def _order(cells: list[list[FloatArray]], first: _Entry) -> list[FloatArray]:
+    """Lanes (ENU, directed) in flight order: boustrophedon inside a cell, nearest cell next.
+
+    The first cell and its entry are given; every later cell is entered at its first or
+    last lane, either way along it, whichever entry is nearest the current position.
+    """
+    todo = [list(lanes) for lanes in cells]
+    ordered: list[FloatArray] = []
+    here: FloatArray | None = None
+    while todo:
+        best: tuple[float, int, bool, bool] | None = None
+        if here is None:
+            best = (0.0, *first)
+        for i, lanes in enumerate(todo if here is not None else []):
+            for rev in (False, True):
+                for flip in (False, True):
+                    seq = lanes[::-1] if rev else lanes
+                    entry = seq[0][1] if flip else seq[0][0]
+                    d = float(np.linalg.norm(entry - here))
+                    if best is None or d < best[0] - 1e-9:
+                        best = (d, i, rev, flip)
+        assert best is not None
+        _, i, rev, flip = best
+        seq = todo.pop(i)
+        seq = seq[::-1] if rev else seq
+        for k, lane in enumerate(seq):
+            forward = (k % 2 == 0) != flip
+            ordered.append(lane if forward else lane[::-1])
+        here = ordered[-1][1]
+    return ordered
+
+
+def _join(lanes: list[FloatArray], router: Router, prefix_m: FloatArray | None) -> FloatArray:
+    """(k, 2) waypoints: the lanes joined by shortest transits inside the router's region."""
+    pts: list[FloatArray] = []
+    here = None if prefix_m is None else np.asarray(prefix_m, dtype=float)[:2]
+    if here is not None:
+        pts.append(here)
+    for lane in lanes:
+        if here is not None:
+            pts.extend(router.path(here, lane[0])[1:-1])
+        pts.extend([lane[0], lane[1]])
+        here = lane[1]
+    out = [pts[0]] if pts else []
+    for p in pts[1:]:
+        if np.linalg.norm(p - out[-1]) > 1e-9:
+            out.append(p)
+    return np.array(out).reshape(-1, 2)
+
+
+def _polyline_length(pts: FloatArray) -> float:
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) if len(pts) > 1 else 0.0
+
+
+def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg: float,
+           start_near_m: FloatArray | None, start_s: float, prefix_m: FloatArray | None,
+           router: Router) -> SurveyPlan:
+    frame = TrackFrame(heading_deg)
+    width = swath_width_m(task, n_vehicles)
+    depth = task.footprint_width_m / 2.0
+    cells = [[frame.to_enu_pts(lane) for lane in lanes]
+             for lanes in _track_lanes(target, frame, width, depth) if lanes]
+    # every start (cell, end, direction): the shortest whole path wins; from a given point
+    # the transit to the first lane counts too
+    lanes: list[FloatArray] = []
+    best_len = np.inf
+    lead = prefix_m if prefix_m is not None else start_near_m
+    for first in [(i, r, f) for i in range(len(cells)) for r in (False, True)
+                  for f in (False, True)]:
+        cand = _order(cells, first)
+        length = _polyline_length(_join(cand, router, lead))
+        if length < best_len - 1e-6:
+            lanes, best_len = cand, length
+    path2 = _join(lanes, router, prefix_m)  # start_near only picks the start
+    if len(path2) == 0:  # nothing to cover: F(t) rests where it is (or at the field's centre)
+        rest = prefix_m if prefix_m is not None else np.array(target.centroid.coords[0])
+        path2 = np.asarray(rest, dtype=float)[:2].reshape(1, 2)
+    path_m = np.column_stack([path2, np.full(len(path2), task.altitude_m)])
+    region0 = PlanarRegion(_rectangle(path_m[0], frame, width, depth, task.altitude_m))
+    motion = WaypointPath(region0, path_m, task.speed_m_s, task.max_accel_m_s2, start_s=start_s)
+    return SurveyPlan(
+        lanes=tuple(lanes),
+        path_m=path_m,
+        region0=region0,
+        motion=motion,
+        lane_count=len(lanes),
+        turn_count=max(len(lanes) - 1, 0),
+        swath_length_m=float(sum(np.linalg.norm(lane[1] - lane[0]) for lane in lanes)),
+        path_length_m=_polyline_length(path2),
+        duration_s=motion.end_s - start_s,
+        swath_width_m=width,
+        heading_deg=heading_deg % 180.0,
+        depth_m=depth,
+        n_vehicles=n_vehicles,
+        start_s=start_s,
+        task=task,
+        target=target,
+    )
+
+
+def candidate_headings_deg(field_m: ArrayLike) -> list[float]:
+    """Headings `auto` tries: every HEADING_STEP_DEG in [0, 180) and each edge's direction."""
+    pts = np.asarray(field_m, dtype=float)
+    d = np.roll(pts, -1, axis=0) - pts
+    edges = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 180.0
+    grid = np.arange(0.0, 180.0, HEADING_STEP_DEG)
+    return sorted({round(float(h), 9) % 180.0 for h in np.concatenate([grid, edges])})
+
+
+def best_heading_deg(task: SurveyTask, n_vehicles: int, target: BaseGeometry,
+                     router: Router, start_near_m: FloatArray | None = None) -> float:
+    """Fields2Cover-style brute force: fewest lanes (turns), then the shortest path."""
+    width = swath_width_m(task, n_vehicles)
+    depth = task.footprint_width_m / 2.0
+    scored = []
+    for h in candidate_headings_deg(task.field_m):
+        cells = _track_lanes(target, TrackFrame(h), width, depth)
+        count = sum(len(c) for c in cells)
+        swath = sum(float(np.linalg.norm(lane[1] - lane[0])) for c in cells for lane in c)
+        scored.append((count, swath, h))
+    fewest = min(s[0] for s in scored)
+    finalists = sorted(s for s in scored if s[0] == fewest)[:_ROUTED_CANDIDATES]
+    plans = [_build(task, target, n_vehicles, h, start_near_m, 0.0, None, router)
+             for _, _, h in finalists]
+    return min(plans, key=lambda p: (p.turn_count, p.path_length_m)).heading_deg
+
+
+def plan_survey(task: SurveyTask, n_vehicles: int, *,
+                start_near_m: ArrayLike | None = None, start_s: float = 0.0) -> SurveyPlan:
+    """Plan the whole survey for ``n_vehicles``: lanes, F(0) and its motion from ``start_s``.
+
+    ``start_near_m`` (ENU, e.g. the team's take-off centroid) picks the starting lane end;
+    without it the survey starts at the first lane's low along-track end.
+    """
+    if n_vehicles < 1:
+        raise ValueError(f"a survey needs at least one vehicle, got {n_vehicles}")
+    target = target_region(task)
+    router = Router(transit_region(task))
+    near = None if start_near_m is None else np.asarray(start_near_m, dtype=float)
+    heading = task.lane_heading_deg
+    if heading is None:
+        heading = best_heading_deg(task, n_vehicles, target, router, near)
+    return _build(task, target, n_vehicles, heading, near, start_s, None, router)
+
+
+_Segment = tuple[FloatArray, FloatArray, float, TrapezoidProfile]
+
+
+def _segment_times(plan: SurveyPlan) -> list[_Segment]:
+    """(start, end, start time, profile) of each non-empty path segment (as WaypointPath)."""
+    out = []
+    t = plan.start_s
+    for a, b in zip(plan.path_m[:-1, :2], plan.path_m[1:, :2], strict=True):
+        length = float(np.linalg.norm(b - a))
+        if length == 0.0:
+            continue
+        prof = TrapezoidProfile(length, plan.task.speed_m_s, plan.task.max_accel_m_s2)
+        out.append((a, b, t, prof))
+        t += prof.duration_s
+    return out
+
+
+def covered_by(plan: SurveyPlan, until_s: float) -> BaseGeometry:
+    """Ground swept by F(t) from the plan's start until ``until_s`` (ENU, shapely)."""
+    frame = TrackFrame(plan.heading_deg)
+    pieces: list[BaseGeometry] = []
+
+    def rect(c: FloatArray) -> FloatArray:
+        return _rectangle(c, frame, plan.swath_width_m, plan.depth_m, 0.0)[:, :2]
+
+    pieces.append(Polygon(rect(plan.path_m[0, :2])))
+    for a, b, t0, prof in _segment_times(plan):
+        if until_s <= t0:
+            break
+        dist, _ = prof.at(until_s - t0)
+        end = a + (b - a) * (dist / prof.length_m)
+        pieces.append(MultiPoint(np.vstack([rect(a), rect(end)])).convex_hull)
+    return unary_union(pieces)
+
+
+def centre_at(plan: SurveyPlan, t_s: float) -> FloatArray:
+    """F(t)'s centre at time t_s, ENU metres (3,)."""
+    return np.asarray(plan.motion.region_at(t_s).vertices_m.mean(axis=0))
+
+
+def replan_remaining(plan: SurveyPlan, progress_s: float, n_remaining: int) -> SurveyPlan:
+    """Re-plan what is still uncovered at ``progress_s`` for ``n_remaining`` vehicles.
+
+    The new F(t) is narrower (w shrinks with the team, section 6.2), starts where the old
+    one is at ``progress_s`` and covers plan.target minus the ground already swept, so the
+    union of both plans' swept ground is the whole target. Same lane heading.
+    """
+    if n_remaining < 1:
+        raise ValueError(f"cannot re-plan for {n_remaining} vehicles")
+    done = covered_by(plan, progress_s).buffer(1e-6)
+    rest = plan.target.difference(done).buffer(-_SLIVER_M).buffer(_SLIVER_M)
+    remaining = region_of(rest.intersection(plan.target)) if polygons_of(rest) else rest
+    here = centre_at(plan, progress_s)[:2]
+    router = Router(transit_region(plan.task))
+    return _build(plan.task, remaining, n_remaining, plan.heading_deg, here, progress_s, here,
+                  router)
+
+
+def lane_coverage(plan: SurveyPlan) -> BaseGeometry:
+    """Ground swept by F(t) over the whole plan (ENU, shapely)."""
+    return covered_by(plan, plan.motion.end_s + 1.0)
+
+
+__all__ = [
+    "SurveyPlan",
+    "best_heading_deg",
+    "candidate_headings_deg",
+    "centre_at",
+    "covered_by",
+    "lane_coverage",
+    "plan_survey",
+    "replan_remaining",
+    "swath_width_m",
+    "target_region",
+    "transit_region",
+]

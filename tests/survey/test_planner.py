@@ -1,0 +1,167 @@
+"""Survey planner: lanes, turns, F(t) and re-planning on fields with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import LineString, Point, Polygon
+
+from gcs_swarm.coverage.task_motion import motion_for
+from gcs_swarm.mission.domain import Obstacle, SurveyTask
+from gcs_swarm.survey.planner import (
+    SurveyPlan,
+    covered_by,
+    lane_coverage,
+    plan_survey,
+    replan_remaining,
+    target_region,
+)
+
+
+def survey(field, footprint_m, overlap=0.0, **kw) -> SurveyTask:
+    kw.setdefault("altitude_m", 2.0)
+    kw.setdefault("speed_m_s", 1.0)
+    return SurveyTask(field_m=np.array(field, float), footprint_width_m=footprint_m,
+                      side_overlap=overlap, **kw)
+
+
+RECT_32_40 = [[0, 0], [32, 0], [32, 40], [0, 40]]
+L_FIELD = [[0, 0], [60, 0], [60, 30], [30, 30], [30, 60], [0, 60]]
+
+
+def uncovered_m2(plan: SurveyPlan) -> float:
+    return float(plan.target.difference(lane_coverage(plan)).area)
+
+
+# Fields2Cover, boustrophedon route, Dubins turns r = 2 m (measured, issue 5)
+def test_rectangle_matches_or_beats_fields2cover() -> None:
+    plan = plan_survey(survey(RECT_32_40, 8.0), 1)  # swath 8 m, heading auto
+    assert plan.lane_count == 4  # F2C: 4 swaths
+    assert plan.turn_count == 3  # F2C: 3 turns
+    assert plan.path_length_m <= 190.85 * 1.05  # F2C: 190.85 m
+    assert plan.heading_deg == pytest.approx(0.0)  # lanes along the 40 m side
+    assert plan.path_length_m == pytest.approx(4 * 36.0 + 3 * 8.0)  # lanes inset by depth/2
+    assert uncovered_m2(plan) < 1e-6
+
+
+def test_l_field_matches_or_beats_fields2cover() -> None:
+    plan = plan_survey(survey(L_FIELD, 10.0), 1)  # swath 10 m, fewest swaths
+    assert plan.lane_count == 6  # F2C: 6 swaths
+    assert plan.turn_count == 5
+    assert plan.swath_length_m <= 270.0 * 1.05  # F2C: 270 m of swath
+    assert plan.swath_length_m == pytest.approx(3 * 55.0 + 3 * 25.0)
+    assert plan.path_length_m == pytest.approx(240.0 + 5 * 10.0)
+    assert uncovered_m2(plan) < 1e-6
+
+
+def paper_task(**kw) -> SurveyTask:
+    # 3 vehicles x 4 m footprint x (1 - 1/3) = the paper's 8 m wide F(0)
+    return survey(RECT_32_40, 4.0, 1.0 / 3.0, max_accel_m_s2=0.5, **kw)
+
+
+@pytest.mark.parametrize("heading", [0.0, None])
+def test_paper_section_8_3_pattern(heading) -> None:
+    plan = plan_survey(paper_task(lane_heading_deg=heading), 3)
+    assert plan.lane_count == 4
+    assert plan.swath_width_m == pytest.approx(8.0)
+    # F(0) = [0, 8] x [0, 2] at z = 2, the paper's initial sweeping plane
+    verts = plan.region0.vertices_m
+    assert verts[:, :2].min(axis=0) == pytest.approx([0.0, 0.0])
+    assert verts[:, :2].max(axis=0) == pytest.approx([8.0, 2.0])
+    assert verts[:, 2] == pytest.approx(np.full(4, 2.0))
+    # 38 m lanes (40 + 2 s at 0.5 m/s^2), 8 m steps (8 + 2 s): a 50 s period
+    turns = plan.motion.turn_times_s
+    assert turns == pytest.approx([40, 50, 90, 100, 140, 150], abs=1e-6)
+    # the paper's times include ~15 s of take-off: U-turn middles at 60, 110, 160 s
+    middles = 0.5 * (turns[0::2] + turns[1::2]) + 15.0
+    assert middles == pytest.approx([60, 110, 160], abs=1.0)
+    assert plan.duration_s == pytest.approx(190.0)
+    assert uncovered_m2(plan) < 1e-6
+
+
+def test_motion_for_survey_uses_the_planner() -> None:
+    motion = motion_for(paper_task(lane_heading_deg=0.0), 3)
+    assert motion.end_s == pytest.approx(190.0)
+    assert motion.region_at(45.0).vertices_m[:, 0].min() == pytest.approx(4.0)  # mid-step
+    with pytest.raises(ValueError, match="n_vehicles"):
+        motion_for(paper_task())
+
+
+U_FIELD = [[0, 0], [50, 0], [50, 45], [35, 45], [35, 15], [15, 15], [15, 45], [0, 45]]
+POND = np.array([[5, 20], [11, 20], [11, 33], [5, 33]], float)  # in the left arm, off-grid
+POLE = Obstacle(np.array([[42.0, 30.0]]), height_m=8.0, inflate_m=2.5)
+
+
+def u_task(**kw) -> SurveyTask:
+    return survey(U_FIELD, 3.0, 0.2, exclusions_m=(POND,), obstacles=(POLE,), **kw)
+
+
+@pytest.mark.parametrize("heading", [0.0, 90.0, 33.0])
+def test_non_convex_field_with_exclusion_fully_covered_and_safe(heading) -> None:
+    task = u_task(lane_heading_deg=heading)
+    plan = plan_survey(task, 3)
+    w = plan.swath_width_m
+    assert w == pytest.approx(3 * 3.0 * 0.8)
+    field = Polygon(U_FIELD)
+    keep_out = Polygon(POND).union(Point(42, 30).buffer(2.5))
+    for lane in plan.lanes:
+        seg = LineString(lane) if np.linalg.norm(lane[1] - lane[0]) > 0 else Point(lane[0])
+        assert field.buffer(1e-6).covers(seg)
+        assert seg.intersection(keep_out).length < 1e-6
+        assert not keep_out.buffer(-1e-6).contains(Point(lane[0]))
+    path = LineString(plan.path_m[:, :2])
+    assert field.buffer(1e-6).covers(path)  # turns and transits stay over the field
+    assert path.intersection(keep_out.buffer(-1e-6)).length < 1e-6
+    if heading in (0.0, 90.0):  # edges parallel to the lanes: exact coverage
+        assert uncovered_m2(plan) < 1e-6
+    # sample check: every target point is within w/2 across-track of a lane's swath
+    h = math.radians(plan.heading_deg)
+    along, across = np.array([math.sin(h), math.cos(h)]), np.array([math.cos(h), -math.sin(h)])
+    target = target_region(task)
+    rng = np.random.default_rng(1)
+    pts = rng.uniform([0, 0], [50, 45], size=(4000, 2))
+    pts = np.array([p for p in pts if target.contains(Point(p))])
+    near = np.zeros(len(pts), bool)
+    for a, b in plan.lanes:
+        s = (pts - a) @ along
+        lo, hi = sorted([0.0, float((b - a) @ along)])
+        near |= (np.abs((pts - a) @ across) <= w / 2 + 1e-9) & (s >= lo - plan.depth_m / 2) & (
+            s <= hi + plan.depth_m / 2)
+    frac = near.mean()
+    # lanes alone (without the ground swept in turns) near the round keep-out: 99.7 %;
+    # edges slanted to the lanes leave corner triangles F cannot reach inside the field
+    assert frac >= (0.99 if heading in (0.0, 90.0) else 0.94)
+    if heading == 33.0:  # measured 41.9 m^2 of 1,550 m^2 (2.7 %): a known limitation
+        assert uncovered_m2(plan) <= 0.03 * plan.target.area
+
+
+def test_auto_heading_fewest_turns_on_thin_rotated_rectangle() -> None:
+    h = math.radians(30.0)
+    along, across = np.array([math.sin(h), math.cos(h)]), np.array([math.cos(h), -math.sin(h)])
+    corners = [np.zeros(2), 100 * along, 100 * along + 20 * across, 20 * across]
+    plan = plan_survey(survey(np.array(corners) + np.array([500.0, -200.0]), 10.0), 1)
+    assert plan.heading_deg == pytest.approx(30.0, abs=1e-6)
+    assert plan.lane_count == 2
+    assert plan.turn_count == 1
+    fixed = plan_survey(survey(np.array(corners), 10.0, lane_heading_deg=120.0), 1)
+    assert fixed.turn_count > 5 * plan.turn_count
+
+
+@pytest.mark.parametrize(("task", "progress_s"), [(paper_task(), 70.0), (u_task(), 120.0)])
+def test_replan_after_losing_a_vehicle_keeps_coverage_complete(task, progress_s) -> None:
+    plan = plan_survey(task, 3)
+    new = replan_remaining(plan, progress_s, 2)
+    assert new.swath_width_m == pytest.approx(plan.swath_width_m * 2 / 3)
+    assert new.start_s == progress_s
+    assert new.motion.region_at(progress_s).vertices_m.mean(axis=0) == pytest.approx(
+        plan.motion.region_at(progress_s).vertices_m.mean(axis=0))
+    done = covered_by(plan, progress_s)
+    assert 0.0 < done.intersection(plan.target).area < plan.target.area
+    both = done.union(lane_coverage(new))
+    exact = task.lane_heading_deg is not None or plan.heading_deg in (0.0, 90.0)
+    missing = plan.target.difference(both).area
+    assert missing < (1e-3 if exact else 0.01 * plan.target.area)
+    assert new.duration_s > 0
+    assert new.motion.end_s > plan.motion.end_s  # the narrower team needs longer
