@@ -27,14 +27,20 @@ def polygon_problem(points_m: NDArray[np.float64]) -> str | None:
         a = int(np.argmin(gaps))
         if gaps[a] < _REPEAT_TOL_M:
             return f"vertex {b + 1} repeats vertex {a + 1}"
+    centred_m = points_m - points_m.mean(axis=0)
+    extent_m = float(np.ptp(points_m, axis=0).max())
+    # Distance of the vertices from their best-fit line (not the signed area: a bow-tie's
+    # two lobes cancel to zero area without being collinear).
+    thickness_m = float(np.linalg.svd(centred_m, compute_uv=False)[-1]) / np.sqrt(count)
+    if thickness_m < max(1e-3, 1e-9 * extent_m):
+        return "the vertices lie on one line: the outline has no area"
+    if not shapely.Polygon(points_m).is_valid:
+        return _crossing(points_m) or "the outline touches itself"
     x, y = points_m[:, 0], points_m[:, 1]
     area_m2 = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)))
-    extent_m = float(np.ptp(points_m, axis=0).max())
-    if area_m2 < max(_MIN_AREA_M2, 1e-9 * extent_m**2):
-        return f"the vertices lie on one line: the outline has no area ({area_m2:.3g} m^2)"
-    if shapely.Polygon(points_m).is_valid:
-        return None
-    return _crossing(points_m) or "the outline touches itself"
+    if area_m2 < _MIN_AREA_M2:
+        return f"the outline has almost no area ({area_m2:.3g} m^2)"
+    return None
 
 
 def _edge_name(i: int, count: int) -> str:
@@ -45,17 +51,19 @@ def _crossing(points_m: NDArray[np.float64]) -> str | None:
     """Name the first two edges that cross or overlap (only run on invalid outlines)."""
     count = len(points_m)
     edges = [shapely.LineString([points_m[i], points_m[(i + 1) % count]]) for i in range(count)]
+    for i in range(count):  # spikes first: the clearer message for a doubled-back vertex
+        j = (i + 1) % count
+        back = points_m[i] - points_m[j]
+        ahead = points_m[(j + 1) % count] - points_m[j]
+        cos_angle = float(back @ ahead) / float(np.linalg.norm(back) * np.linalg.norm(ahead))
+        if cos_angle > 1 - 1e-6:  # the edges leave the vertex in the same direction
+            return (f"the outline doubles back on itself at vertex {j + 1} "
+                    f"(edges {_edge_name(i, count)} and {_edge_name(j, count)} overlap)")
     for i in range(count):
-        for j in range(i + 1, count):
-            adjacent = j == i + 1 or (i == 0 and j == count - 1)
-            meet = edges[i].intersection(edges[j])
-            if adjacent:
-                if meet.length > 0:  # a spike: the outline doubles back on itself
-                    shared = j + 1 if j == i + 1 else 1
-                    return (f"the outline doubles back on itself at vertex {shared} "
-                            f"(edges {_edge_name(i, count)} and {_edge_name(j, count)} overlap)")
-                continue
-            if not meet.is_empty:
+        for j in range(i + 2, count):
+            if i == 0 and j == count - 1:
+                continue  # adjacent through the closing edge
+            if edges[i].intersects(edges[j]):
                 return (f"edges {_edge_name(i, count)} and {_edge_name(j, count)} cross: the "
                         "boundary must not cross itself (are the vertices in order around it?)")
     return None

@@ -1,0 +1,26 @@
+# expect: task.survey.gsd: a GSD of 5.0 cm/px needs 182.4 m AGL, above the ceiling 120.0 m (task.survey.ceiling: the legal limit where you fly)
+name: bad
+frame: geodetic
+duration: 300
+vehicles:
+  count: 3
+  initial_positions: [[0, -5, 0], [4, -5, 0], [8, -5, 0]]
+  max_speed: 3.5
+  sensing_range: 2.0
+  comm_range: 20.0
+control:
+  law: repulsive
+  gains: [2.0, 2.0, 2.0]
+  repulsion: {gains: [1, 1, 1], distance: 0.5}
+task:
+  survey:
+    field:
+      - [47.3978, 8.5457]
+      - [47.3978, 8.546496]
+      - [47.39816, 8.546496]
+      - [47.39816, 8.5457]
+    gsd: 5.0  # <-
+    camera: {sensor_width: 13.2, focal_length: 8.8, image_width: 5472}
+    side_overlap: 0.2
+    heading: auto
+    speed: 1.5

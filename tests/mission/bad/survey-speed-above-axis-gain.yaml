@@ -1,0 +1,25 @@
+# expect: task.survey.speed: 1.0 m/s is not below the bounded law's horizontal limit min(control.gains[0], control.gains[1]) = 0.5 m/s: the vehicles could not keep up with F(t)
+name: bad
+frame: geodetic
+duration: 300
+vehicles:
+  count: 3
+  initial_positions: [[0, -5, 0], [4, -5, 0], [8, -5, 0]]
+  max_speed: 3.5
+  sensing_range: 2.0
+  comm_range: 20.0
+control:
+  law: bounded
+  gains: [2.5, 0.5, 0.5]
+task:
+  survey:
+    field:
+      - [47.3978, 8.5457]
+      - [47.3978, 8.546496]
+      - [47.39816, 8.546496]
+      - [47.39816, 8.5457]
+    altitude: 5
+    camera: {footprint: 6.0}
+    side_overlap: 0.2
+    heading: auto
+    speed: 1.0  # <-
