@@ -1,0 +1,86 @@
+"""`gcs-swarm plan`: plan.png, plan.geojson and the summary from a survey mission."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pymap3d
+import pytest
+from rich.console import Console
+
+from gcs_swarm.errors import MissionError
+from gcs_swarm.mission.domain import (
+    ControlConfig,
+    Mission,
+    Obstacle,
+    Origin,
+    PathTask,
+    SurveyTask,
+    VehicleTeam,
+)
+from gcs_swarm.survey.plan_command import SITL_ORIGIN, plan_mission, run_plan
+
+FIELD = np.array([[0, 0], [80, 0], [80, 50], [40, 70], [0, 50]], float)
+POND = np.array([[20, 15], [35, 15], [35, 30], [20, 30]], float)
+
+
+def survey_mission(origin: Origin | None, task: object = None) -> Mission:
+    """A survey mission built directly (the fixture the YAML loader would produce)."""
+    task = task or SurveyTask(
+        field_m=FIELD, altitude_m=30.0, footprint_width_m=12.0, side_overlap=0.25,
+        speed_m_s=4.0, exclusions_m=(POND,),
+        obstacles=(Obstacle(np.array([[60.0, 40.0]]), 15.0, 3.0),))
+    team = VehicleTeam(count=3, initial_positions_m=np.array([[-5, -5, 0], [0, -5, 0],
+                                                             [5, -5, 0]], float),
+                       max_speed_m_s=8.0, sensing_range_m=10.0, comm_range_m=100.0)
+    return Mission(name="plot-7", source="plot-7.yaml", frame="geodetic" if origin else "local",
+                   vehicles=team, control=ControlConfig("bounded", (1.0, 1.0, 1.0)),
+                   task=task, duration_s=600.0, origin=origin)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("origin", [Origin(47.3980, 8.5460, 490.0), None])
+def test_plan_writes_png_geojson_and_summary(tmp_path: Path, origin: Origin | None) -> None:
+    console = Console(record=True, width=200)
+    assert plan_mission(survey_mission(origin), str(tmp_path), console) == 0
+    png = (tmp_path / "plan.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
+    doc = json.loads((tmp_path / "plan.geojson").read_text())
+    assert doc["type"] == "FeatureCollection"
+    roles = [f["properties"]["role"] for f in doc["features"]]
+    assert sorted(set(roles)) == ["exclusion", "field", "obstacle", "path"]
+    props = doc["properties"]
+    assert props["footprint_width_m"] == 12.0 and props["altitude_m"] == 30.0
+    used = origin or SITL_ORIGIN
+    assert props["origin"] == {"lat": used.lat_deg, "lon": used.lon_deg, "alt": used.alt_m}
+    assert ("PX4 SITL" in props["origin_source"]) == (origin is None)
+    field = next(f for f in doc["features"] if f["properties"]["role"] == "field")
+    ring = np.array(field["geometry"]["coordinates"][0])
+    assert ring.shape == (6, 2) and np.allclose(ring[0], ring[-1])
+    # the field's second vertex is 80 m east of the origin: back to ENU through pymap3d
+    e, n, _ = pymap3d.geodetic2enu(ring[1][1], ring[1][0], used.alt_m, used.lat_deg,
+                                   used.lon_deg, used.alt_m)
+    assert (e, n) == pytest.approx((80.0, 0.0), abs=1e-3)
+    path = next(f for f in doc["features"] if f["properties"]["role"] == "path")
+    assert path["geometry"]["type"] == "LineString"
+    alts = np.array(path["geometry"]["coordinates"])[:, 2]
+    assert alts == pytest.approx(np.full(len(alts), used.alt_m + 30.0), abs=1e-3)
+    text = console.export_text()
+    for word in ("field area", "lanes", "path length", "duration", "Wh of a 74 Wh pack"):
+        assert word in text
+
+
+def test_plan_rejects_a_non_survey_task(tmp_path: Path) -> None:
+    path_task = PathTask(np.array([[0, 0, 2], [8, 0, 2], [8, 2, 2]], float),
+                         np.array([[0, 0, 2], [0, 10, 2]], float), 1.0)
+    with pytest.raises(MissionError, match="survey"):
+        plan_mission(survey_mission(None, path_task), str(tmp_path), Console(quiet=True))
+
+
+def test_run_plan_bad_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nframe: local\n")
+    assert run_plan(str(bad), str(tmp_path / "out"), quiet=True) == 2
+    assert "bad.yaml" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "plan.png").exists()
