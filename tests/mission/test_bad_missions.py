@@ -92,6 +92,7 @@ SUBPROCESS_SAMPLE = [
     "sweep-speed-condition-26",
     "polygon-self-intersecting",
     "empty-file",
+    "survey-lat-lon-swapped",
 ]
 
 
