@@ -12,7 +12,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_COMPLETED, EXIT_NOT_COMPLETED, MissionError
 from gcs_swarm.mission.domain import Mission
-from gcs_swarm.mission.loader import load_mission
+from gcs_swarm.mission.loader import load_mission_with_warnings
 
 if TYPE_CHECKING:
     from gcs_swarm.output.metrics import Track
@@ -21,18 +21,23 @@ if TYPE_CHECKING:
 SNAPSHOT_COUNT = 6
 
 
-def _load(path: str, err: Console) -> Mission | None:
+def load_or_report(path: str, err: Console) -> Mission | None:
+    """Load a mission, printing its warnings; on a MissionError print it and return None."""
     try:
-        return load_mission(path)
+        mission, warnings = load_mission_with_warnings(path)
     except MissionError as exc:
         err.print(f"[red]error:[/red] {escape(str(exc))}", highlight=False, soft_wrap=True)
         return None
+    for warning in warnings:
+        err.print(f"[yellow]warning:[/yellow] {escape(str(warning))}", highlight=False,
+                  soft_wrap=True)
+    return mission
 
 
 def run_check(path: str) -> int:
     """`gcs-swarm check`: validate only."""
     err = Console(stderr=True)
-    mission = _load(path, err)
+    mission = load_or_report(path, err)
     if mission is None:
         return EXIT_BAD_INPUT
     Console().print(
@@ -61,7 +66,7 @@ def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
     from gcs_swarm.sim.kinematic import simulate
 
     err = Console(stderr=True)
-    mission = _load(path, err)
+    mission = load_or_report(path, err)
     if mission is None:
         return EXIT_BAD_INPUT
     console = Console(quiet=quiet)
