@@ -10,12 +10,14 @@ a dozen vehicles costs a few dozen numpy calls and no Delaunay triangulation:
   R_k + u (R_k+1 - R_k) is closer to i than to every j (one interval: a line meets a convex
   Voronoi cell once).
 
-Speed (n ~ 10 costs ~50 numpy calls on arrays of a few thousand elements): every signed
-offset of an outline vertex from a bisector is a difference of per-generator terms,
-n_ij . R_k - c_ij = H_jk - H_ik and t_ij . (R_k - m_ij) = K_jk - K_ik - cross(p_j, p_i), so
-one (N, 3) @ (3, 2 l) product and one broadcast subtraction give them all (`SmallRegion`
-holds the per-outline matrix). Unused interval ends are a large finite number (not inf) so
-that empty intervals contribute exact zeros without masking.
+Speed (n ~ 10: ~50 numpy calls, ~25 us on an idle core): the constraint products a, b come
+from one batched matmul laid out [k, i, j]; the offsets n_ij . (R - m_ij) and t_ij . (R - m_ij)
+of all outline vertices from all bisectors from one (4 l, 2) @ (2, N N) product (the outline
+matrix is per region, `SmallRegion`, cached on the region and shared by translated copies),
+laid out [vertex slot, pair] so that every reduction runs over a leading axis (several times
+faster in numpy than over a short trailing one). The offsets are taken relative to the
+midpoint m_ij, so near-coincident generators keep their relative precision. Unused interval
+ends are a large finite number (not inf) so that empty intervals add exact zeros without masks.
 
 Exact for any input with distinct generators, including two vehicles and collinear ones.
 """
