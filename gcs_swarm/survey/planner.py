@@ -141,6 +141,16 @@ def _order(cells: list[list[FloatArray]], first: _Entry) -> list[FloatArray]:
     return ordered
 
 
+def _first_cells(cells: list[list[FloatArray]], lead_m: FloatArray | None) -> list[int]:
+    """Cells worth trying first: the outermost two across-track, or the three nearest lead."""
+    if lead_m is None or len(cells) <= 3:
+        return sorted({0, len(cells) - 1}) if lead_m is None and cells else list(range(len(cells)))
+    here = np.asarray(lead_m, dtype=float)[:2]
+    gaps = [min(float(np.linalg.norm(p - here)) for lane in (c[0], c[-1]) for p in lane)
+            for c in cells]
+    return [int(i) for i in np.argsort(gaps)[:3]]
+
+
 def _join(lanes: list[FloatArray], router: Router, prefix_m: FloatArray | None) -> FloatArray:
     """(k, 2) waypoints: the lanes joined by shortest transits inside the router's region."""
     pts: list[FloatArray] = []
@@ -176,7 +186,7 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
     lanes: list[FloatArray] = []
     best_len = np.inf
     lead = prefix_m if prefix_m is not None else start_near_m
-    for first in [(i, r, f) for i in range(len(cells)) for r in (False, True)
+    for first in [(i, r, f) for i in _first_cells(cells, lead) for r in (False, True)
                   for f in (False, True)]:
         cand = _order(cells, first)
         length = _polyline_length(_join(cand, router, lead))
@@ -304,7 +314,8 @@ def replan_remaining(plan: SurveyPlan, progress_s: float, n_remaining: int) -> S
     if n_remaining < 1:
         raise ValueError(f"cannot re-plan for {n_remaining} vehicles")
     done = covered_by(plan, progress_s).buffer(1e-6)
-    rest = plan.target.difference(done).buffer(-_SLIVER_M).buffer(_SLIVER_M)
+    rest = plan.target.difference(done).buffer(-_SLIVER_M, join_style="mitre").buffer(
+        _SLIVER_M, join_style="mitre")
     remaining = region_of(rest.intersection(plan.target)) if polygons_of(rest) else rest
     here = centre_at(plan, progress_s)[:2]
     router = Router(transit_region(plan.task))

@@ -114,8 +114,11 @@ def test_non_convex_field_with_exclusion_fully_covered_and_safe(heading) -> None
     path = LineString(plan.path_m[:, :2])
     assert field.buffer(1e-6).covers(path)  # turns and transits stay over the field
     assert path.intersection(keep_out.buffer(-1e-6)).length < 1e-6
-    if heading in (0.0, 90.0):  # edges parallel to the lanes: exact coverage
-        assert uncovered_m2(plan) < 1e-6
+    if heading in (0.0, 90.0):  # edges parallel to the lanes: exact coverage, except
+        # beside the round keep-out of the pole (rectangles cannot fill its curved edge)
+        gaps = plan.target.difference(lane_coverage(plan))
+        assert gaps.area < 0.002 * plan.target.area
+        assert gaps.difference(Point(42, 30).buffer(2.5 + w / 2)).area < 1e-6
     # sample check: every target point is within w/2 across-track of a lane's swath
     h = math.radians(plan.heading_deg)
     along, across = np.array([math.sin(h), math.cos(h)]), np.array([math.cos(h), -math.sin(h)])
