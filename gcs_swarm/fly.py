@@ -44,6 +44,13 @@ WANTED_IDS = CONSUMED_MESSAGE_IDS | {COMMAND_ACK, PARAM_VALUE}
 #: stream PX4 sends by default that the coordinator never reads: parsing is most of its cost)
 STREAM_RATES_HZ = {32: 30.0, 1: 2.0, 245: 2.0, 30: 10.0, 242: 0.5, 49: 0.5, 147: 1.0,
                    31: 0.0, 33: 0.0, 74: 0.0, 141: 0.0, 85: 0.0, 24: 0.0, 83: 0.0, 230: 0.0}
+#: the attitude form closes the loop on position, velocity and attitude at its own 50 Hz
+ATTITUDE_STREAM_RATES_HZ = {**STREAM_RATES_HZ, 32: 50.0, 31: 50.0, 30: 0.0}
+
+
+def stream_rates_hz(form: str) -> dict[int, float]:
+    """Message id -> requested rate (Hz; 0 = off) for a setpoint form."""
+    return ATTITUDE_STREAM_RATES_HZ if form == "attitude" else STREAM_RATES_HZ
 #: asked for once at connection (MAV_CMD_REQUEST_MESSAGE): the vehicle's origin and home,
 #: so positions are known without waiting for the slow streams
 REQUEST_ONCE_IDS = (49, 242)
@@ -155,7 +162,7 @@ class FlyApp:
                 self._send(sid, mavlink2.MAVLink_command_long_message(
                     sid, 1, MAV_CMD_REQUEST_MESSAGE, 0, float(msg_id), 0.0, 0.0, 0.0, 0.0,
                     0.0, 0.0))
-            for msg_id, rate in STREAM_RATES_HZ.items():
+            for msg_id, rate in stream_rates_hz(self.session.loop.form).items():
                 interval_us = 1e6 / rate if rate > 0 else -1.0  # -1: stream off
                 self._send(sid, mavlink2.MAVLink_command_long_message(
                     sid, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id), interval_us,
@@ -202,8 +209,12 @@ class FlyApp:
         view()
 
     async def _control(self, stop: asyncio.Event) -> None:
-        dt = 1.0 / self.session.mission.control.rate_hz
-        next_s = self.clock.now_s()
+        """Tick at the session's rate, paced on the monotonic wall clock at rate x K: the
+        mission clock never runs faster than K x wall time (it follows the simulator, which
+        may lag or advance in bursts), so every mission second gets at least ``rate`` ticks
+        unless the coordinator itself overruns; then missed ticks are skipped, not burst."""
+        period_s = 1.0 / (self.session.tick_rate_hz * self.clock.speed)  # wall seconds
+        next_wall = time.monotonic()
         while not self.session.finished:
             now = self.clock.now_s()
             if stop.is_set():
@@ -211,11 +222,11 @@ class FlyApp:
             self._request_streams(now)
             for sid, msg in self.session.tick(now):
                 self._send(sid, msg)
-            next_s += dt
-            delay = self.clock.wall_s(next_s - self.clock.now_s())
-            if delay < 0:  # overloaded: skip missed ticks rather than bursting
-                next_s = self.clock.now_s()
-            await asyncio.sleep(max(delay, 0.0))
+            next_wall += period_s
+            wall = time.monotonic()
+            if next_wall < wall - period_s:  # overloaded: skip missed ticks
+                next_wall = wall
+            await asyncio.sleep(max(next_wall - wall, 0.0))
 
 
 def write_fly_outputs(out: Path, session: CoordinatorSession, *,

@@ -42,7 +42,8 @@ class TickCommand:
     """The commands of one tick, rows in ``sys_ids`` order (mission frame, ENU).
 
     ``vel_m_s``: the safe velocity command (velocity form, and the feed-forward of the
-    position form); ``target_m``: the position target (position form only, else None);
+    position and attitude forms); ``target_m``: the position target (position form; the
+    attitude form's tracked centroid), else None;
     ``centroid_m``: C_Vi over F(t).
     """
 
@@ -98,10 +99,6 @@ class ControlLoop:
             slow_distance_m=max(3.0 * d_c, d_c + 1.0),
         )
         self.form: SetpointForm = form if form is not None else mission.control.setpoint
-        if self.form == "attitude":
-            raise NotImplementedError(
-                "the attitude setpoint form (section 8 tracking law) is not implemented yet"
-            )
         self._partition = partition
 
     def tick(self, t_s: float, pos_m_by_id: Mapping[int, FloatArray]) -> TickCommand:
@@ -117,6 +114,13 @@ class ControlLoop:
         part = self._partition(region, pos)
         centroid = np.asarray(part.centroid_world_m, dtype=float)
         ctl = self.mission.control
+        if self.form == "attitude":
+            # the tracking law (coordinator.attitude) follows the centroid itself: the
+            # velocity is F(t)'s there (its feed-forward), the target the centroid
+            ff = self.motion.velocity_of(t_s, centroid)
+            vel, report = self.safety.apply(pos, ff)
+            target = self.safety.clamp_position(centroid)
+            return TickCommand(t_s, ids, pos, centroid, vel, target, report)
         if self.form == "position":
             ff = self.motion.velocity_of(t_s, centroid)
             vel, report = self.safety.apply(pos, ff)

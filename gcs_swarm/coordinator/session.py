@@ -21,11 +21,13 @@ from gcs_swarm.mission.domain import Mission
 from gcs_swarm.vehicles.fleet import Fleet, Outgoing
 from gcs_swarm.vehicles.setpoints import (
     Setpoint,
+    attitude_setpoint,
     encode_setpoint,
     position_velocity_setpoint,
     velocity_setpoint,
 )
 
+from .attitude import ATTITUDE_RATE_HZ, X500_THRUST, AttitudeTracker, ThrustModel
 from .loop import ControlLoop, TickCommand
 from .phases import MissionPhases, Phase, PhaseConfig
 
@@ -67,10 +69,12 @@ class CoordinatorSession:
     def __init__(self, mission: Mission, *, config: PhaseConfig | None = None,
                  own_system: int = GCS_SYSTEM_ID, own_component: int = GCS_COMPONENT_ID,
                  expected_ids: list[int] | None = None, start_s: float = 0.0,
-                 inject_failures: bool = False) -> None:
+                 inject_failures: bool = False, thrust_model: ThrustModel = X500_THRUST
+                 ) -> None:
         """``inject_failures``: the vehicles are simulated; kill the mission's ``failures:``
         at their task times with MAV_CMD_INJECT_FAILURE (motors off, then MAVLink silent).
-        Never set this for real vehicles."""
+        Never set this for real vehicles. ``thrust_model``: mass and hover thrust of the
+        vehicles (attitude form only)."""
         self.mission = mission
         self._failures = (sorted((f.at_s, f.vehicle_index + 1) for f in mission.failures)
                           if inject_failures else [])
@@ -80,6 +84,19 @@ class CoordinatorSession:
         self.loop = ControlLoop(mission)
         self.stats = SessionStats()
         self._hold_m: dict[int, FloatArray] = {}
+        self.tracker = (AttitudeTracker(mission, self.loop.motion, self.loop.safety,
+                                        thrust_model)
+                        if self.loop.form == "attitude" else None)
+        self._partition_s: float | None = None
+        self._partition_ids: tuple[int, ...] = ()
+
+    @property
+    def tick_rate_hz(self) -> float:
+        """How often ``tick`` should be called (mission Hz): the partition rate, or the
+        attitude loop's own (>= 50 Hz) in the attitude form (the partition then runs at
+        ``control.rate_hz`` inside it)."""
+        rate = self.mission.control.rate_hz
+        return max(rate, ATTITUDE_RATE_HZ) if self.tracker is not None else rate
 
     def handle(self, msg: MAVLinkMessage, now_s: float, source: Hashable = None) -> None:
         """One decoded message from any link."""
@@ -135,6 +152,11 @@ class CoordinatorSession:
         t_task = phases.task_time_s(now_s)
         members = phases.partition_ids()
         commands: dict[int, tuple[FloatArray, FloatArray | None]] = {}
+        if self.tracker is not None:
+            if not members:
+                self.tracker.set_targets(t_task, (), np.empty((0, 3)))
+            elif not self._partition_due(now_s, members):
+                members = []  # the attitude loop runs on the latest centroids in between
         if members:
             pos = {i: fleet.vehicles[i].pos_enu_m for i in members}
             cmd = self.loop.tick(t_task, {i: p for i, p in pos.items() if p is not None})
@@ -144,6 +166,8 @@ class CoordinatorSession:
                 self.stats.min_separation_m = min(self.stats.min_separation_m,
                                                   float(d[:, 1].min()))
             phases.note_cvt_error(cmd.cvt_error_m())
+            if self.tracker is not None:
+                self.tracker.set_targets(t_task, cmd.sys_ids, cmd.centroid_m)
             for row, sid in enumerate(cmd.sys_ids):
                 target = None if cmd.target_m is None else cmd.target_m[row]
                 commands[sid] = (cmd.vel_m_s[row], target)
@@ -155,11 +179,13 @@ class CoordinatorSession:
                         t_task, sid, cmd.pos_m[row].copy(),
                         np.zeros(3) if vel is None else vel))
         boot_ms = int(now_s * 1000.0)
+        if self.tracker is not None:
+            stream = self._stream_attitude(t_task, stream, boot_ms)
         for sid in stream:
             v = fleet.vehicles[sid]
             if v.frame is None:
                 continue
-            if sid in commands:
+            if sid in commands and self.tracker is None:
                 vel, target = commands[sid]
             else:
                 # hold where it is: keeps the offboard signal alive without moving it
@@ -176,3 +202,45 @@ class CoordinatorSession:
                 sp = position_velocity_setpoint(v.frame, target, vel)
             fleet.send(sid, encode_setpoint(sp, sid, v.component_id, boot_ms))
             self.stats.setpoints += 1
+
+    def _partition_due(self, now_s: float, members: list[int]) -> bool:
+        """Attitude form: partition at control.rate_hz, or at once when the members change."""
+        ids = tuple(members)
+        period = 1.0 / self.mission.control.rate_hz
+        if (self._partition_s is not None and ids == self._partition_ids
+                and now_s - self._partition_s < period - 1e-6):
+            return False
+        self._partition_s, self._partition_ids = now_s, ids
+        return True
+
+    def _stream_attitude(self, t_task_s: float, stream: list[int], boot_ms: int) -> list[int]:
+        """SET_ATTITUDE_TARGET from the tracking law for every streamed vehicle whose position,
+        velocity and attitude are known; returns the others (they get a position hold)."""
+        assert self.tracker is not None
+        fleet, tracker = self.fleet, self.tracker
+        ids, pos, vel, rot, rest = [], [], [], [], []
+        for sid in stream:
+            v = fleet.vehicles[sid]
+            p, u, r = v.pos_enu_m, v.vel_enu_m_s, v.rot_enu_flu
+            if v.frame is None or p is None or u is None or r is None:
+                rest.append(sid)
+                continue
+            if not tracker.has_target(sid) and sid not in self._hold_m:
+                self._hold_m[sid] = p
+            elif tracker.has_target(sid):
+                self._hold_m.pop(sid, None)
+            ids.append(sid)
+            pos.append(p)
+            vel.append(u)
+            rot.append(r)
+        if not ids:
+            return rest
+        out = tracker.commands(t_task_s, ids, np.array(pos), np.array(vel), np.array(rot),
+                               self._hold_m)
+        for sid, ac in zip(ids, out, strict=True):
+            v = fleet.vehicles[sid]
+            assert v.frame is not None
+            sp = attitude_setpoint(v.frame, ac.rot_enu_flu, ac.thrust_norm)
+            fleet.send(sid, encode_setpoint(sp, sid, v.component_id, boot_ms))
+            self.stats.setpoints += 1
+        return rest

@@ -21,6 +21,8 @@ from numpy.typing import ArrayLike, NDArray
 from gcs_swarm.mission.domain import Origin
 
 FloatArray = NDArray[np.float64]
+#: right-multiplying by diag(1, -1, -1) flips body y and z: FLU <-> FRD (as a column scale)
+_FLU_FRD = np.array([1.0, -1.0, -1.0])
 
 
 def _ned_to_enu_rotation(vehicle: Origin, mission: Origin) -> FloatArray:
@@ -79,6 +81,17 @@ class VehicleFrame:
         """Rotate a free vector from mission ENU to vehicle NED."""
         return np.asarray(np.asarray(vec_enu, dtype=float) @ self.rot_enu_from_ned)
 
+    def rot_ned_frd_from_enu_flu(self, rot_enu_flu: ArrayLike) -> FloatArray:
+        """A body attitude (columns = body FLU axes in mission ENU, shape (3, 3) or (N, 3, 3))
+        as the vehicle's (columns = body FRD axes in its NED): M^T R diag(1, -1, -1)."""
+        r = np.asarray(rot_enu_flu, dtype=float)
+        return np.asarray(np.matmul(self.rot_enu_from_ned.T, r) * _FLU_FRD)
+
+    def rot_enu_flu_from_ned_frd(self, rot_ned_frd: ArrayLike) -> FloatArray:
+        """Inverse of `rot_ned_frd_from_enu_flu`: M R diag(1, -1, -1)."""
+        r = np.asarray(rot_ned_frd, dtype=float)
+        return np.asarray(np.matmul(self.rot_enu_from_ned, r) * _FLU_FRD)
+
     def yaw_ned_from_enu(self, yaw_enu_rad: float) -> float:
         """Heading in the vehicle's NED (0 north, + clockwise) of a mission-frame yaw
         (0 east, + counter-clockwise), rad in (-pi, pi]."""
@@ -89,6 +102,45 @@ class VehicleFrame:
         """Inverse of `yaw_ned_from_enu`."""
         d = self.vec_enu_from_ned([np.cos(yaw_ned_rad), np.sin(yaw_ned_rad), 0.0])
         return float(np.arctan2(d[1], d[0]))
+
+
+def quat_wxyz_from_rotmat(rot: ArrayLike) -> FloatArray:
+    """Unit quaternions (N, 4) w, x, y, z (w >= 0) of rotation matrices (N, 3, 3)."""
+    r = np.asarray(rot, dtype=float).reshape(-1, 3, 3)
+    out = np.empty((len(r), 4))
+    for k, m in enumerate(r):  # Shepperd's method: the branch with the largest pivot
+        tr = m[0, 0] + m[1, 1] + m[2, 2]
+        if tr > 0:
+            s = 2.0 * np.sqrt(tr + 1.0)
+            q = (0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s,
+                 (m[1, 0] - m[0, 1]) / s)
+        elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+            q = ((m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s,
+                 (m[0, 2] + m[2, 0]) / s)
+        elif m[1, 1] > m[2, 2]:
+            s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+            q = ((m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s,
+                 (m[1, 2] + m[2, 1]) / s)
+        else:
+            s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+            q = ((m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s,
+                 0.25 * s)
+        out[k] = q
+    out *= np.where(out[:, :1] < 0, -1.0, 1.0)
+    return np.asarray(out / np.linalg.norm(out, axis=1, keepdims=True))
+
+
+def rotmat_from_quat_wxyz(quat_wxyz: ArrayLike) -> FloatArray:
+    """Rotation matrices (N, 3, 3) of quaternions (N, 4) w, x, y, z (normalised here)."""
+    q = np.asarray(quat_wxyz, dtype=float).reshape(-1, 4)
+    q = q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1),
+    ], axis=1)
 
 
 def origin_from_home(

@@ -19,7 +19,7 @@ from gcs_swarm.mavlink.dialect import MAVLinkMessage
 from gcs_swarm.mission.domain import Origin
 
 from .autopilots.base import AutopilotStrategy, FlightMode
-from .frames import VehicleFrame, origin_from_home
+from .frames import VehicleFrame, origin_from_home, rotmat_from_quat_wxyz
 
 FloatArray = NDArray[np.float64]
 
@@ -43,6 +43,7 @@ CONSUMED_MESSAGE_IDS = frozenset(
         SYS_STATUS,
         ATTITUDE,
         LOCAL_POSITION_NED,
+        ATTITUDE_QUATERNION,
         GPS_GLOBAL_ORIGIN,
         BATTERY_STATUS,
         HOME_POSITION,
@@ -99,6 +100,9 @@ class VehicleProxy:
         self.position_time_s: float | None = None
         self.position_boot_ms: int | None = None
         self.attitude: Attitude | None = None
+        #: body FRD w.r.t. the vehicle's NED (ATTITUDE_QUATERNION), w, x, y, z
+        self.quat_ned_frd_wxyz: FloatArray | None = None
+        self.attitude_time_s: float | None = None
         self.battery = Battery(None, None)
         self.landed_state = LANDED_UNDEFINED
         self.sensors_present = 0
@@ -126,10 +130,15 @@ class VehicleProxy:
             self.vel_ned_m_s = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
             self.position_time_s = now_s
             self.position_boot_ms = int(msg.time_boot_ms)
+        elif msg_id == ATTITUDE_QUATERNION:
+            self.quat_ned_frd_wxyz = np.array([msg.q1, msg.q2, msg.q3, msg.q4], dtype=float)
+            self.attitude_time_s = now_s
         elif msg_id == ATTITUDE:
             self.attitude = Attitude(
                 msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed
             )
+            if self.quat_ned_frd_wxyz is None or self.attitude_time_s is None:
+                self.quat_ned_frd_wxyz = _quat_from_euler(msg.roll, msg.pitch, msg.yaw)
         elif msg_id == SYS_STATUS:
             self.sys_status_seen = True
             self.sensors_present = int(msg.onboard_control_sensors_present)
@@ -202,6 +211,15 @@ class VehicleProxy:
         return self.frame.vec_enu_from_ned(self.vel_ned_m_s)
 
     @property
+    def rot_enu_flu(self) -> FloatArray | None:
+        """Attitude in the mission frame: (3, 3), columns = body FLU axes in ENU (None until
+        the origin and ATTITUDE_QUATERNION (or ATTITUDE) are known)."""
+        if self.frame is None or self.quat_ned_frd_wxyz is None:
+            return None
+        rot_ned_frd = rotmat_from_quat_wxyz(self.quat_ned_frd_wxyz)[0]
+        return self.frame.rot_enu_flu_from_ned_frd(rot_ned_frd)
+
+    @property
     def home_enu_m(self) -> FloatArray | None:
         """Home in the mission frame, ENU m (None until HOME_POSITION and the origin)."""
         if self.frame is None or self.home_ned_m is None:
@@ -255,6 +273,15 @@ class VehicleProxy:
     def in_setpoint_mode(self) -> bool:
         """The vehicle follows streamed setpoints (PX4 OFFBOARD / ArduPilot GUIDED)."""
         return self.mode is self.strategy.setpoint_mode
+
+
+def _quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> FloatArray:
+    """w, x, y, z of a ZYX (yaw, pitch, roll) rotation."""
+    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
+    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
+    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
 
 
 def _same_origin(a: Origin, b: Origin) -> bool:

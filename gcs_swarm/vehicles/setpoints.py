@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike
 
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 
-from .frames import VehicleFrame
+from .frames import VehicleFrame, quat_wxyz_from_rotmat
 
 MAV_FRAME_LOCAL_NED = 1
 MASK_VELOCITY_YAW = 0x09C7  # MAVSDK set_velocity_ned: vx,vy,vz + yaw
@@ -84,6 +84,17 @@ def position_velocity_setpoint(
     return PositionVelocityNedYaw(
         float(pn), float(pe), float(pd), float(vn), float(ve), float(vd), yaw
     )
+
+
+def attitude_setpoint(frame: VehicleFrame, rot_enu_flu: ArrayLike,
+                      thrust_norm: float) -> AttitudeThrust:
+    """A mission-frame attitude (columns = body FLU axes in ENU) and collective thrust 0..1
+    as SET_ATTITUDE_TARGET's quaternion of body FRD w.r.t. the vehicle's NED."""
+    q = quat_wxyz_from_rotmat(frame.rot_ned_frd_from_enu_flu(rot_enu_flu))[0]
+    if not (np.all(np.isfinite(q)) and math.isfinite(thrust_norm)):
+        raise ValueError(f"non-finite attitude setpoint {q}, {thrust_norm}")
+    return AttitudeThrust((float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+                          float(min(max(thrust_norm, 0.0), 1.0)))
 
 
 def encode_setpoint(

@@ -100,6 +100,11 @@ def test_velocity_commands_respect_fence_and_u_max_far_outside() -> None:
     assert cmd.safety.speed_clamped.size == 2
 
 
-def test_attitude_form_is_refused_until_implemented() -> None:
-    with pytest.raises(NotImplementedError):
-        ControlLoop(_mission(BarrierTask(WALL), [[0, 0, 0]], form="attitude"))
+def test_attitude_form_tracks_the_centroid_with_fs_velocity_as_feed_forward() -> None:
+    task = PathTask(frozen_array([[0, 0, 2], [4, 0, 2], [4, 2, 2], [0, 2, 2]]),
+                    frozen_array([[0, 0, 2], [0, 30, 2]]), speed_m_s=1.0, max_accel_m_s2=100.0)
+    loop = ControlLoop(_mission(task, [[1, 0, 2], [3, 0, 2]], form="attitude"))
+    cmd = loop.tick(5.0, {1: np.array([1.0, 5.0, 2.0]), 2: np.array([3.0, 5.0, 2.0])})
+    assert cmd.target_m is not None
+    np.testing.assert_allclose(cmd.target_m, cmd.centroid_m)
+    assert cmd.vel_m_s == pytest.approx(np.array([[0.0, 1.0, 0.0]] * 2), abs=1e-6)

@@ -1,0 +1,85 @@
+"""The attitude setpoint form (section 8's tracking law in the coordinator, SET_ATTITUDE_TARGET
+at >= 50 Hz) flown with `fly` on the built-in simulator: a shortened sitl-crop-field (two
+strips of a 16 x 20 m field, the paper's gains) must be covered."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+from test_fly_helpers import fly_args, free_port_bases, read_summary
+
+from gcs_swarm.fly import run_fly
+
+pytestmark = pytest.mark.integration
+
+MISSION = Path(__file__).parents[2] / "missions/paper/sitl-crop-field.yaml"
+SPEED = 5.0
+D_C = 0.5
+
+
+def _short_crop_field(tmp: Path) -> Path:
+    text = MISSION.read_text()
+    for old, new in (
+        ("setpoint: velocity", "setpoint: attitude"),
+        ("duration: 190", "duration: 52"),
+        ("""    waypoints: [[0, 0, 2], [0, 38, 2], [8, 38, 2], [8, 0, 2], [16, 0, 2], [16, 38, 2],
+                [24, 38, 2], [24, 0, 2]]""",
+         "    waypoints: [[0, 0, 2], [0, 18, 2], [8, 18, 2], [8, 0, 2]]"),
+        ("field: [[0, 0, 0], [32, 0, 0], [32, 40, 0], [0, 40, 0]]",
+         "field: [[0, 0, 0], [16, 0, 0], [16, 20, 0], [0, 20, 0]]"),
+    ):
+        assert old in text, old
+        text = text.replace(old, new)
+    path = tmp / "crop-short.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_crop_field_in_attitude_form_is_covered_with_50_hz_attitude_targets(tmp_path) -> None:
+    out = tmp_path / "out"
+    code = run_fly(fly_args(_short_crop_field(tmp_path), out, speed=SPEED,
+                            sim_ports=free_port_bases(3)))
+    summary = read_summary(out)
+    events = summary["events"]
+    assert code == 0, "\n".join(events)
+    assert summary["setpoint_form"] == "attitude"
+
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    xs, ys = np.meshgrid(np.arange(0.125, 16, 0.25), np.arange(0.125, 20, 0.25))
+    grid = np.column_stack([xs.ravel(), ys.ravel()])
+    covered = np.zeros(len(grid), dtype=bool)
+    for chunk in np.array_split(data[:, 2:4], max(1, len(data) // 2000)):
+        d = np.abs(grid[:, None, :] - chunk[None, :, :]).max(axis=2)
+        covered |= (d <= 2.0).any(axis=1)
+    assert covered.mean() >= 0.99
+    # along the first strip the swarm moves north at g0 = 1 m/s, at the 2 m survey height
+    strip = (data[:, 0] > 5) & (data[:, 0] < 17)
+    assert data[strip, 6].mean() == pytest.approx(1.0, abs=0.15)
+    assert np.abs(data[strip, 4] - 2.0).max() < 1.2  # vertical stagger of take-off removed
+    assert summary["min_separation_flight_m"] >= D_C
+    assert np.linalg.norm(data[:, 5:8], axis=1).max() <= 3.5
+
+    # the tlog: SET_ATTITUDE_TARGET (and no other setpoint) to every vehicle during the task
+    # at >= 50 Hz of mission time (its time_boot_ms is the coordinator's mission clock, ms)
+    run_start = next(float(e.split()[0]) for e in events if e.endswith("phase run"))
+    run_end = next(float(e.split()[0]) for e in events if e.endswith("phase end"))
+    log = mavutil.mavlink_connection(str(out / "flight.tlog"))
+    stamps: dict[int, list[float]] = {1: [], 2: [], 3: []}
+    others = 0
+    while (msg := log.recv_match(type=["SET_ATTITUDE_TARGET",
+                                       "SET_POSITION_TARGET_LOCAL_NED"])) is not None:
+        t = msg.time_boot_ms / 1000.0
+        if not run_start <= t <= run_end:
+            continue
+        if msg.get_type() == "SET_ATTITUDE_TARGET":
+            stamps[msg.target_system].append(t)
+            assert 0.3 < msg.thrust < 0.9  # around the X500's 0.59 hover
+        else:
+            others += 1
+    assert others == 0
+    for sid, ts in stamps.items():
+        assert len(ts) / (run_end - run_start) >= 50.0, sid
+        assert np.diff(ts).max() < 0.5, sid  # never a gap near PX4's offboard timeout
