@@ -90,8 +90,7 @@ def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
                         completed=result.completed,
                         extra={"seed": mission.seed, "rate_hz": mission.control.rate_hz})
     snaps = [
-        (s.t_s, s.region, s.partition.projected_b, s.partition.cell_vertices_b,
-         s.partition.centroid_b)
+        (s.t_s, s.region, s.partition.projected_b, s.partition.centroid_b)
         for s in result.snapshots
     ]
     files = write_outputs(Path(out_dir), mission, result.motion, track, summary,

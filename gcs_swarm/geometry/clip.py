@@ -12,6 +12,7 @@ and a cell split into pieces by Q stays one weakly simple ring joined by bridges
 from __future__ import annotations
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
@@ -103,3 +104,32 @@ def clean_ring(ring: FloatArray, tol_m: float) -> FloatArray:
         return ring[:0]
     out = ring[keep]
     return out if len(out) >= 3 else ring[:0]
+
+
+
+def exact_cells(region_b: FloatArray, pts_b: FloatArray) -> list[shapely.Geometry]:
+    """Each generator's bounded Voronoi cell as a shapely geometry, by plain overlay.
+
+    Q ∩ {q : (q - m_ij) . (p_j - p_i) <= 0 for all j != i}: O(n^2) half-planes, each a convex
+    overlay, so it is robust where a clipped ring (bridges, notch passes) is hard to read as a
+    point set. For plots and checks, not for the per-tick path (masses and centroids come from
+    `moments`). Coincident generators (after tie-breaking there are none) would share a cell.
+    """
+    region = shapely.Polygon(region_b)
+    lo, hi = region_b.min(axis=0), region_b.max(axis=0)
+    reach = 4.0 * float(np.max(hi - lo)) + 1.0
+    cells: list[shapely.Geometry] = []
+    for i, p in enumerate(pts_b):
+        d = np.delete(pts_b, i, axis=0) - p
+        dist = np.hypot(d[:, 0], d[:, 1])
+        keep = dist > 0.0
+        d, dist = d[keep], dist[keep]
+        mids = p + d / 2
+        normal = d / dist[:, None]
+        along = np.column_stack([-normal[:, 1], normal[:, 0]]) * reach
+        back = normal * reach
+        halves = shapely.polygons(np.stack(
+            [mids + along, mids + along - back, mids - along - back, mids - along], axis=1))
+        cell = shapely.intersection_all(np.append(halves, region))
+        cells.append(cell)
+    return cells

@@ -20,6 +20,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from numpy.typing import NDArray
 
 from gcs_swarm.coverage.sweep import SweepMotion, piece_extent, piece_section, uv_to_world
+from gcs_swarm.geometry.clip import exact_cells
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.mission.domain import Box, SweepTask
 from gcs_swarm.output.metrics import Track
@@ -129,26 +130,23 @@ def plot_cost(path: Path, t_s: FloatArray, cost: FloatArray, title: str) -> Path
     return _finish_time_plot(fig, ax, path, "H (m^4)", title)
 
 
-def plot_cells(path: Path, snapshots: Sequence[tuple[float, PlanarRegion, FloatArray,
-                                                   Sequence[FloatArray], FloatArray]]) -> Path:
+def plot_cells(path: Path,
+               snapshots: Sequence[tuple[float, PlanarRegion, FloatArray, FloatArray]]) -> Path:
     """Voronoi cells over F(t) at chosen instants, in the region's own frame (figure 10).
 
-    Each snapshot is (t, region, projected generators (N, 2), cells [(m_i, 2)], centroids (N, 2)).
+    Each snapshot is (t, region, projected generators (N, 2), centroids (N, 2)), all in {B}.
     """
     k = max(len(snapshots), 1)
     cols = min(k, 3)
     rows = (k + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.0 * rows), squeeze=False)
-    for ax, (t, region, gens, cells, cents) in zip(axes.ravel(), snapshots, strict=False):
+    for ax, (t, region, gens, cents) in zip(axes.ravel(), snapshots, strict=False):
         outline = np.vstack([region.polygon_b, region.polygon_b[:1]])
         ax.fill(outline[:, 0], outline[:, 1], color=REGION_COLOUR, alpha=0.35)
-        for cell in cells:
-            if len(cell) < 3:
-                continue
-            # Clipped cells of non-convex regions may carry zero-width bridges: drop them.
-            clean = shapely.Polygon(cell).buffer(0)
-            for part in getattr(clean, "geoms", [clean]):
-                if not part.is_empty:
+        # the clipped rings of non-convex regions may carry bridges: draw exact cells
+        for cell in exact_cells(region.polygon_b, gens):
+            for part in shapely.get_parts(cell):
+                if part.geom_type == "Polygon":
                     c = np.asarray(part.exterior.coords)
                     ax.plot(c[:, 0], c[:, 1], color="#555555", lw=0.7)
         ax.scatter(gens[:, 0], gens[:, 1], s=10, color="tab:blue", label="vehicles")

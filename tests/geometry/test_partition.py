@@ -10,42 +10,37 @@ from geom_strategies import L_SHAPE_B, U_SHAPE_B, generators_in_box, place, regi
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gcs_swarm.geometry.clip import exact_cells
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import cell_of_vehicle, partition_swarm, polygon_mass_centroid
 
 SETTINGS = settings(max_examples=200, deadline=None)
 
 
-def cell_geometry(ring: np.ndarray) -> shapely.Geometry:
-    """A cell ring (bridges allowed) as a valid shapely geometry."""
+def ring_moments(ring: np.ndarray) -> tuple[float, np.ndarray]:
+    """Mass and centroid a cell ring stands for (signed shoelace: bridges and notch passes
+    cancel), or (0, nan) for an empty ring."""
     if len(ring) < 3:
-        return shapely.Polygon()
-    fixed = shapely.make_valid(shapely.Polygon(ring))  # bridges come out as line parts
-    polys = []
-    for part in shapely.get_parts(fixed):
-        polys.extend(shapely.get_parts(part) if part.geom_type == "MultiPolygon" else [part])
-    return shapely.MultiPolygon([p for p in polys if p.geom_type == "Polygon"])
+        return 0.0, np.full(2, np.nan)
+    return polygon_mass_centroid(ring)
 
 
 def assert_partition(region: PlanarRegion, part, *, check_generators: bool = True) -> None:
-    """The cells tile the region: areas sum to its area, no overlaps, generator in own cell."""
+    """The cells tile the region: areas sum to its area, masses and centroids match an
+    independent overlay of the bisector half-planes, the rings agree, generator in own cell."""
     n = len(part.mass)
     assert part.mass.sum() == pytest.approx(region.area_m2, rel=1e-9)
     assert np.all(part.mass >= 0.0)
-    geoms = [cell_geometry(c) for c in part.cell_vertices_b]
-    region_poly = shapely.Polygon(region.polygon_b)
-    # overlays snap to a 1e-9 x size grid: GEOS's floating overlay is not robust for the many
-    # nearly collinear edges cells share with the outline; the tolerance covers the snapping
-    grid, tol = 1e-9 * region.scale_m, 1e-7 * region.area_m2
+    geoms = exact_cells(region.polygon_b, part.projected_b)
+    tol_a, tol_l = 1e-7 * region.area_m2, 1e-7 * region.scale_m
     for k, g in enumerate(geoms):
-        assert g.area == pytest.approx(part.mass[k], rel=1e-7, abs=1e-9 * region.area_m2)
-        assert shapely.difference(g, region_poly, grid_size=grid).area <= tol
-    # (no union check: with the sum, no overlaps and no part outside, union = region; and
-    # GEOS's union_all is not robust against the many nearly collinear shared edges)
-    tree = shapely.STRtree(geoms)
-    for a, b in tree.query(geoms).T:
-        if a < b:
-            assert shapely.intersection(geoms[a], geoms[b], grid_size=grid).area <= tol
+        assert g.area == pytest.approx(part.mass[k], rel=1e-7, abs=tol_a)
+        ring_mass, ring_centroid = ring_moments(part.cell_vertices_b[k])
+        assert ring_mass == pytest.approx(part.mass[k], rel=1e-9, abs=1e-9 * region.area_m2)
+        if g.area > tol_a:
+            centroid = np.array(g.centroid.coords[0])
+            np.testing.assert_allclose(part.centroid_b[k], centroid, atol=tol_l * 10)
+            np.testing.assert_allclose(ring_centroid, centroid, atol=tol_l * 10)
     if check_generators:
         inside = region.contains_b(part.projected_b)
         for k in np.nonzero(inside)[0]:
@@ -86,9 +81,11 @@ def test_per_vehicle_and_whole_swarm_agree(region, n, seed):
         np.testing.assert_allclose(cen_b, part.centroid_b[i], rtol=0, atol=1e-9 * region.scale_m)
         np.testing.assert_allclose(cen_m, part.centroid_world_m[i], rtol=0,
                                    atol=1e-9 * (region.scale_m + np.abs(pos).max()))
-        assert shapely.symmetric_difference(
-            cell_geometry(cell), cell_geometry(part.cell_vertices_b[i]),
-            grid_size=1e-9 * region.scale_m).area <= 1e-7 * region.area_m2
+        ring_mass, ring_centroid = ring_moments(cell)
+        assert ring_mass == pytest.approx(part.mass[i], rel=1e-9, abs=1e-9 * region.area_m2)
+        if ring_mass > 1e-9 * region.area_m2:
+            np.testing.assert_allclose(ring_centroid, part.centroid_b[i],
+                                       atol=1e-7 * region.scale_m)
 
 
 @SETTINGS
@@ -105,10 +102,15 @@ def test_limited_range_cell_is_a_superset_then_equal(shape, n, frac, seed):
     pos = generators_in_box(region, n, rng, margin=0.0, off_plane_m=0.0)
     part = partition_swarm(region, pos)
     r_c = frac * region.scale_m
+    swarm_cells = exact_cells(region.polygon_b, part.projected_b)
     for i in range(n):
         cell, mass, *_ = cell_of_vehicle(region, i, pos, r_c)
-        local, swarm = cell_geometry(cell), cell_geometry(part.cell_vertices_b[i])
-        assert shapely.difference(swarm, local, grid_size=1e-9).area <= 1e-7
+        heard = np.flatnonzero(np.linalg.norm(pos - pos[i], axis=1) <= r_c)  # eq. 2, incl. i
+        local = exact_cells(region.polygon_b, part.projected_b[heard])[
+            int(np.flatnonzero(heard == i)[0])]
+        assert mass == pytest.approx(local.area, rel=1e-7, abs=1e-9 * region.area_m2)
+        assert ring_moments(cell)[0] == pytest.approx(mass, rel=1e-9, abs=1e-9)
+        assert shapely.difference(swarm_cells[i], local, grid_size=1e-9).area <= 1e-7
         assert mass >= part.mass[i] - 1e-9 * region.area_m2
         ring = part.cell_vertices_b[i]
         if shape == "rect" and len(ring):
