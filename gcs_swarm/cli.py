@@ -49,6 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("mission")
     sim.add_argument("--out", required=True, help="output directory")
     sim.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    plan = sub.add_parser("plan", help="plan a field survey: plan.png, plan.geojson, summary")
+    plan.add_argument("mission")
+    plan.add_argument("--out", required=True, help="output directory")
+    plan.add_argument("--quiet", action="store_true", help="no printed summary")
     fly = sub.add_parser("fly", help="fly the mission over MAVLink (built-in simulator by default)")
     fly.add_argument("mission")
     fly.add_argument("--out", default=None, help="output directory")
@@ -77,6 +81,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return app.run_check(args.mission)
         if args.command == "simulate":
             return app.run_simulate(args.mission, args.out, quiet=args.quiet)
+        if args.command == "plan":
+            from gcs_swarm.survey.plan_command import run_plan
+
+            return run_plan(args.mission, args.out, quiet=args.quiet)
         if args.command == "fly":
             from gcs_swarm.fly import run_fly
 
