@@ -5,13 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from gcs_swarm.coverage.coverage import covered_mask, ground_samples, region_samples
 from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.coverage.sweep import SweepMotion
-from gcs_swarm.mission.domain import BarrierTask, Mission, PathTask, SweepTask
+from gcs_swarm.mission.domain import BarrierTask, Mission, PathTask, SurveyTask, SweepTask
 
 FloatArray = NDArray[np.float64]
 
@@ -67,6 +68,8 @@ def coverage_fraction(mission: Mission, motion: RegionMotion, track: Track) -> f
         assert isinstance(motion, SweepMotion)
         targets = motion.sample_volume(COVERAGE_SPACING_M * 2)
         return float(covered_mask(targets, track.live_points(), r_s).mean())
+    if isinstance(task, SurveyTask):
+        return survey_coverage_fraction(task, track.live_points())
     assert isinstance(task, PathTask)
     footprint = mission.vehicles.footprint_width_m
     if task.field_m is not None:
@@ -80,6 +83,19 @@ def coverage_fraction(mission: Mission, motion: RegionMotion, track: Track) -> f
         [region_samples(motion.region_at(float(t)), 0.5) for t in track.t_s[::every]]
     )
     return float(covered_mask(targets, track.live_points(), r_s).mean())
+
+
+def survey_coverage_fraction(task: SurveyTask, sensor_pos_m: FloatArray) -> float:
+    """Fraction of the field (minus exclusion zones) seen by some camera footprint.
+
+    The footprint is a square of the camera's ground width centred under the vehicle and
+    aligned north-up (the coordinator flies yaw 0), hence the Chebyshev distance.
+    """
+    targets = ground_samples(task.field_m, COVERAGE_SPACING_M)
+    for zone in task.exclusions_m:
+        targets = targets[~shapely.contains_xy(shapely.Polygon(zone), targets[:, 0], targets[:, 1])]
+    half = task.footprint_width_m / 2
+    return float(covered_mask(targets, sensor_pos_m[:, :2], half, p=np.inf).mean())
 
 
 def cvt_error_m(pos_m: FloatArray, centroid_m: FloatArray) -> float:

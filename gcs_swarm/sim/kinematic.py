@@ -89,7 +89,7 @@ def simulate(
     dt = 1.0 / mission.control.rate_hz
     steps = round(mission.duration_s / dt)
     n = mission.vehicles.count
-    motion = motion_for(mission.task)
+    motion = motion_for(mission.task, n_vehicles=n)
     pos = np.array(mission.vehicles.initial_positions_m, dtype=float)
     alive = np.ones(n, dtype=bool)
     kills = sorted((f.at_s, f.vehicle_index) for f in mission.failures)

@@ -51,3 +51,15 @@ def test_simulate_missing_file_is_exit_2_without_traceback(tmp_path):
     proc = run_cli("simulate", str(tmp_path / "nope.yaml"), "--out", str(tmp_path / "o"))
     assert proc.returncode == 2
     assert "nope.yaml" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_simulate_a_survey_covers_the_crop_field(tmp_path):
+    """The paper's section 8.3 field as a survey: 4 lanes flown by F(t), every point seen."""
+    mission = MISSION.parent / "sitl-crop-field-survey.yaml"
+    out = tmp_path / "survey"
+    proc = run_cli("simulate", str(mission), "--out", str(out), "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["coverage_fraction"] >= 0.995
+    assert summary["max_speed_mps"] <= 3.5 + 1e-9
+    assert summary["min_separation_m"] >= 0.5
