@@ -41,11 +41,13 @@ from gcs_swarm.vehicles.simulator import (
 COMMAND_ACK, PARAM_VALUE, LOCAL_POSITION_NED = 77, 22, 32
 WANTED_IDS = CONSUMED_MESSAGE_IDS | {COMMAND_ACK, PARAM_VALUE}
 #: telemetry streams requested from each vehicle (message id -> rate Hz; 0 = switch off a
-#: stream PX4 sends by default that the coordinator never reads: parsing is most of its cost)
-STREAM_RATES_HZ = {32: 30.0, 1: 2.0, 245: 2.0, 30: 10.0, 242: 0.5, 49: 0.5, 147: 1.0,
-                   31: 0.0, 33: 0.0, 74: 0.0, 141: 0.0, 85: 0.0, 24: 0.0, 83: 0.0, 230: 0.0}
-#: the attitude form closes the loop on position, velocity and attitude at its own 50 Hz
-ATTITUDE_STREAM_RATES_HZ = {**STREAM_RATES_HZ, 32: 50.0, 31: 50.0, 30: 0.0}
+#: stream PX4 sends by default that the coordinator never reads: parsing is most of its cost;
+#: the velocity and position forms need no attitude)
+STREAM_RATES_HZ = {32: 30.0, 1: 2.0, 245: 2.0, 242: 0.5, 49: 0.5, 147: 1.0,
+                   30: 0.0, 31: 0.0, 33: 0.0, 74: 0.0, 141: 0.0, 85: 0.0, 24: 0.0, 83: 0.0,
+                   230: 0.0, 2: 0.0}
+#: the attitude form closes the loop on position, velocity and attitude at its own >= 50 Hz
+ATTITUDE_STREAM_RATES_HZ = {**STREAM_RATES_HZ, 32: 50.0, 31: 50.0}
 
 
 def stream_rates_hz(form: str) -> dict[int, float]:

@@ -1,0 +1,253 @@
+"""Benchmark the coordinator's tick with N simulated vehicles at 50 Hz over real loopback UDP.
+
+    python3 benchmarks/bench_coordinator.py --counts 10 100 250 --duration-s 10
+
+A generator process sends each vehicle's telemetry from its own source port (system ids
+1..N, skipping the coordinator's 245) at the rates `fly` requests (LOCAL_POSITION_NED 30 Hz,
+SYS_STATUS and EXTENDED_SYS_STATE 2 Hz, HEARTBEAT and BATTERY_STATUS 1 Hz, GPS_GLOBAL_ORIGIN
+0.5 Hz; with ``--form attitude``: LOCAL_POSITION_NED and ATTITUDE_QUATERNION at 50 Hz), each
+vehicle armed, in the air and in OFFBOARD. The coordinator process is `fly`'s: the same
+`FlyApp` links (udpin, real `FrameParser` with its wanted ids, routing by source address),
+the same `CoordinatorSession`, put straight into the RUN phase (MAVLink start-up is not what is
+measured), ticked at 50 Hz on the monotonic clock.
+
+Measured over the window: CPU of the coordinator process (time.process_time: socket reads,
+parsing, the session's state updates, partition, control law, safety layer, encoding and
+sending) as a share of one core; tick time (phase step + partition + control + encode + send)
+p50/p99; telemetry lost = datagrams the generator sent minus those the coordinator's sockets
+received; setpoints per vehicle per second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import math
+import multiprocessing as mp
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from gcs_swarm.coordinator.phases import Phase, VehiclePlan
+from gcs_swarm.coordinator.session import GCS_SYSTEM_ID, CoordinatorSession
+from gcs_swarm.fly import FlyApp, MissionClock
+from gcs_swarm.mavlink import Packer
+from gcs_swarm.mavlink.dialect import mavlink2
+from gcs_swarm.mission.loader import load_mission
+
+ORIGIN = (47.397742, 8.545594, 488.0)
+
+
+def _sys_ids(n: int) -> list[int]:
+    """1..N, skipping the coordinator's own id 245 (a MAVLink network shares one id space)."""
+    ids = [k for k in range(1, 256) if k != GCS_SYSTEM_ID][:n]
+    if len(ids) < n:
+        raise ValueError(f"at most {len(ids)} vehicles fit in MAVLink's system ids")
+    return ids
+PX4_OFFBOARD = 6 << 16
+SPACING_M = 2.0
+
+
+def _mission_text(n: int, form: str) -> str:
+    side = math.ceil(math.sqrt(n))
+    size = SPACING_M * side
+    pts = [[SPACING_M * (k % side) + 1.0, SPACING_M * (k // side) + 1.0, 2.0] for k in range(n)]
+    return f"""\
+name: bench-{n}
+frame: local
+origin: {{lat: {ORIGIN[0]}, lon: {ORIGIN[1]}, alt: {ORIGIN[2]}}}
+duration: 100000
+vehicles:
+  count: {n}
+  initial_positions: {pts}
+  max_speed: 3.0
+  sensing_range: 2.0
+  comm_range: 10.0
+control:
+  law: repulsive
+  gains: [1.0, 1.0, 1.0]
+  repulsion: {{gains: [1, 1, 1], distance: 0.5}}
+  rate_hz: 50
+  setpoint: {form}
+task:
+  path:
+    polygon: [[0, 0, 2], [{size}, 0, 2], [{size}, {size}, 2], [0, {size}, 2]]
+    waypoints: [[0, 0, 2], [0, 1000, 2]]
+    speed: 0.5
+    max_accel: 0.5
+"""
+
+
+def _generator(n: int, port: int, form: str, duration_s: float, sent: Any) -> None:
+    """Send every vehicle's telemetry from its own socket until ``duration_s`` has passed."""
+    side = math.ceil(math.sqrt(n))
+    socks, packers = [], []
+    for _ in range(n):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        s.setblocking(False)
+        socks.append(s)
+    packers = [Packer(sid, 1) for sid in _sys_ids(n)]
+    att = form == "attitude"
+    pos_hz = 50.0 if att else 30.0
+    # (period s, builder(vehicle index, t_ms)) per stream
+    lat, lon, alt = ORIGIN
+
+    def local(i: int, t_ms: int) -> mavlink2.MAVLink_message:
+        x = SPACING_M * (i // side) + 1.0 + 0.01 * math.sin(t_ms * 1e-3 + i)
+        y = SPACING_M * (i % side) + 1.0
+        return mavlink2.MAVLink_local_position_ned_message(t_ms, x, y, -2.0, 0.01, 0.0, 0.0)
+
+    streams: list[tuple[float, object]] = [
+        (1.0 / pos_hz, local),
+        (1.0, lambda i, t: mavlink2.MAVLink_heartbeat_message(2, 12, 1 | 128, PX4_OFFBOARD, 4, 3)),
+        (0.5, lambda i, t: mavlink2.MAVLink_sys_status_message(
+            0x20, 0x20, 0x10000020 | 0x20, 200, 12000, -1, 80, 0, 0, 0, 0, 0, 0)),
+        (0.5, lambda i, t: mavlink2.MAVLink_extended_sys_state_message(0, 2)),
+        (1.0, lambda i, t: mavlink2.MAVLink_battery_status_message(
+            0, 0, 0, 2000, [4000] * 3 + [0xFFFF] * 7, -1, -1, -1, 80)),
+        (2.0, lambda i, t: mavlink2.MAVLink_gps_global_origin_message(
+            round(lat * 1e7), round(lon * 1e7), round(alt * 1e3), 0)),
+    ]
+    if att:
+        streams.append((1.0 / 50.0, lambda i, t: mavlink2.MAVLink_attitude_quaternion_message(
+            t, 0.7071068, 0.0, 0.0, 0.7071068, 0.0, 0.0, 0.0)))
+    rng = np.random.default_rng(0)
+    # each vehicle's streams start at a random phase (PX4 instances are not in lock-step)
+    due = [[float(rng.uniform(0, p)) for p, _ in streams] for _ in range(n)]
+    addr = ("127.0.0.1", port)
+    t0 = time.monotonic()
+    count = 0
+    while True:
+        now = time.monotonic() - t0
+        if now >= duration_s:
+            break
+        t_ms = int(now * 1000)
+        for i in range(n):
+            d = due[i]
+            for k, (period, build) in enumerate(streams):
+                if d[k] <= now:
+                    d[k] += period
+                    try:
+                        socks[i].sendto(packers[i].pack(build(i, t_ms)), addr)  # type: ignore[operator]
+                        count += 1
+                    except BlockingIOError:
+                        pass
+        time.sleep(0.002)
+    sent.value = count
+    for s in socks:
+        s.close()
+
+
+def run_one(n: int, form: str, duration_s: float, warmup_s: float) -> dict[str, float]:
+    """One benchmark run; returns the table row's numbers."""
+    import tempfile
+
+    tmp = Path(tempfile.mkdtemp())
+    (tmp / "m.yaml").write_text(_mission_text(n, form))
+    mission = load_mission(tmp / "m.yaml")
+    session = CoordinatorSession(mission, expected_ids=_sys_ids(n))
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    clock = MissionClock(1.0)
+    app = FlyApp(session, [f"udpin://127.0.0.1:{port}"], clock, None, None)
+    ctx = mp.get_context("spawn")
+    sent = ctx.Value("q", 0)
+    gen = ctx.Process(
+        target=_generator, args=(n, port, form, warmup_s + duration_s + 0.5, sent))
+
+    async def main() -> dict[str, float]:
+        clock.start()
+        await app.open()
+        gen.start()
+        # every vehicle heard with a position: put the session straight into RUN
+        deadline = time.monotonic() + 30.0
+        fleet = session.fleet
+        while time.monotonic() < deadline:
+            if len(fleet.vehicles) == n and all(
+                    v.pos_enu_m is not None for v in fleet.vehicles.values()):
+                break
+            await asyncio.sleep(0.05)
+        else:
+            raise RuntimeError(f"only {len(fleet.vehicles)} of {n} vehicles heard")
+        ph = session.phases
+        ph.plans = {sid: VehiclePlan(sid, entered_setpoint_mode=True) for sid in fleet.vehicles}
+        ph.phase, ph.run_start_s = Phase.RUN, clock.now_s()
+        period = 1.0 / session.tick_rate_hz
+        ticks: list[float] = []
+        start_wall = time.monotonic() + warmup_s
+        end_wall = start_wall + duration_s
+        cpu0 = sp0 = None
+        next_t = time.monotonic()
+        while True:
+            wall = time.monotonic()
+            if cpu0 is None and wall >= start_wall:
+                cpu0, sp0 = time.process_time(), session.stats.setpoints
+            if wall >= end_wall:
+                break
+            t0 = time.perf_counter()
+            for sid, msg in session.tick(clock.now_s()):
+                app._send(sid, msg)
+            dt = time.perf_counter() - t0
+            if cpu0 is not None:
+                ticks.append(dt)
+            next_t += period
+            if next_t < wall - period:
+                next_t = wall
+            await asyncio.sleep(max(0.0, next_t - time.monotonic()))
+        cpu = time.process_time() - (cpu0 or 0.0)
+        setpoints = session.stats.setpoints - (sp0 or 0)
+        lost_ph = [sid for sid, p in ph.plans.items() if not p.active]
+        # drain what is still in flight, then compare counts
+        gen_end = time.monotonic() + 10.0
+        while gen.is_alive() and time.monotonic() < gen_end:  # noqa: ASYNC110 (a process)
+            await asyncio.sleep(0.05)
+        await asyncio.sleep(0.2)
+        link = app.links[0]
+        rx = link._sock.rx_datagrams if link._sock is not None else 0  # type: ignore[attr-defined]
+        await app.close()
+        arr = np.array(ticks) * 1e3
+        return {"n": n, "cpu_pct": 100.0 * cpu / duration_s,
+                "p50_ms": float(np.percentile(arr, 50)),
+                "p99_ms": float(np.percentile(arr, 99)), "max_ms": float(arr.max()),
+                "ticks_hz": len(arr) / duration_s, "sent": float(sent.value), "rx": float(rx),
+                "sp_hz": setpoints / n / duration_s, "dropped": float(len(lost_ph))}
+
+    try:
+        return asyncio.run(main())
+    finally:
+        if gen.is_alive():
+            gen.terminate()
+        if gen.pid is not None:
+            gen.join(5)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--counts", type=int, nargs="+", default=[10, 100, 250])
+    ap.add_argument("--duration-s", type=float, default=10.0)
+    ap.add_argument("--warmup-s", type=float, default=2.0)
+    ap.add_argument("--form", choices=["velocity", "position", "attitude"], default="velocity")
+    args = ap.parse_args()
+    print(f"coordinator tick at 50 Hz, {args.form} form, {args.duration_s:g} s window, real "
+          "loopback UDP from a generator process\n")
+    print("| vehicles | CPU % of one core | tick p50 ms | tick p99 ms | tick max ms | ticks/s "
+          "| setpoints/vehicle/s | telemetry sent | received | lost |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for n in args.counts:
+        r = run_one(n, args.form, args.duration_s, args.warmup_s)
+        print(f"| {n} | {r['cpu_pct']:.1f} | {r['p50_ms']:.2f} | {r['p99_ms']:.2f} | "
+              f"{r['max_ms']:.2f} | {r['ticks_hz']:.1f} | {r['sp_hz']:.1f} | {r['sent']:.0f} | "
+              f"{r['rx']:.0f} | {r['sent'] - r['rx']:.0f} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
