@@ -20,11 +20,9 @@ from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 from gcs_swarm.mission.domain import Mission
 from gcs_swarm.vehicles.fleet import Fleet, Outgoing
 from gcs_swarm.vehicles.setpoints import (
-    Setpoint,
     attitude_setpoint,
+    encode_ned_batch,
     encode_setpoint,
-    position_velocity_setpoint,
-    velocity_setpoint,
 )
 
 from .attitude import ATTITUDE_RATE_HZ, X500_THRUST, AttitudeTracker, ThrustModel
@@ -32,6 +30,7 @@ from .loop import ControlLoop, TickCommand
 from .phases import MissionPhases, Phase, PhaseConfig
 
 FloatArray = NDArray[np.float64]
+_ZERO3 = np.zeros(3)
 GCS_SYSTEM_ID = 245  # MAVSDK's own GCS id: PX4 and MAVSDK-based tools accept it
 GCS_COMPONENT_ID = 190  # MAV_COMP_ID_MISSIONPLANNER
 MAV_CMD_INJECT_FAILURE = 420
@@ -181,6 +180,18 @@ class CoordinatorSession:
         boot_ms = int(now_s * 1000.0)
         if self.tracker is not None:
             stream = self._stream_attitude(t_task, stream, boot_ms)
+        self._send_trajectory_setpoints(stream, commands, boot_ms)
+
+    def _send_trajectory_setpoints(
+        self, stream: list[int], commands: dict[int, tuple[FloatArray, FloatArray | None]],
+        boot_ms: int,
+    ) -> None:
+        """Velocity / position(+velocity) setpoints for ``stream``: the tick's command, or a
+        hold-in-place for vehicles outside the partition; all frames converted in one batch."""
+        fleet = self.fleet
+        ids: list[int] = []
+        rots, origins, vels, targets = [], [], [], []
+        nan3 = np.full(3, np.nan)
         for sid in stream:
             v = fleet.vehicles[sid]
             if v.frame is None:
@@ -194,14 +205,24 @@ class CoordinatorSession:
                     hold = self._hold_m[sid] = v.pos_enu_m
                 if hold is None:
                     continue
-                vel, target = np.zeros(3), hold
-            sp: Setpoint
-            if target is None:
-                sp = velocity_setpoint(v.frame, vel)
-            else:
-                sp = position_velocity_setpoint(v.frame, target, vel)
-            fleet.send(sid, encode_setpoint(sp, sid, v.component_id, boot_ms))
-            self.stats.setpoints += 1
+                vel, target = _ZERO3, hold
+            ids.append(sid)
+            rots.append(v.frame.rot_enu_from_ned)
+            origins.append(v.frame.origin_enu_m)
+            vels.append(vel)
+            targets.append(nan3 if target is None else target)
+        if not ids:
+            return
+        rot = np.array(rots)  # (N, 3, 3) ENU <- NED; NED = (ENU) @ R row-wise
+        vel_ned = np.einsum("nj,nji->ni", np.array(vels), rot)
+        tgt = np.array(targets)
+        pos_ned = None
+        if not np.isnan(tgt[:, 0]).all():
+            pos_ned = np.einsum("nj,nji->ni", tgt - np.array(origins), rot)
+        for sid, msg in zip(ids, encode_ned_batch(ids, 1, boot_ms, vel_ned, pos_ned),
+                            strict=True):
+            fleet.send(sid, msg)
+        self.stats.setpoints += len(ids)
 
     def _partition_due(self, now_s: float, members: list[int]) -> bool:
         """Attitude form: partition at control.rate_hz, or at once when the members change."""

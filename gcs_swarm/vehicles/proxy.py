@@ -112,6 +112,8 @@ class VehicleProxy:
         self.home_ned_m: FloatArray | None = None
         self._gps_origin: Origin | None = None
         self._home_origin: Origin | None = None
+        #: pos_enu_m of the latest position (read several times per control tick)
+        self._pos_enu_cache: FloatArray | None = None
 
     # ---- input -------------------------------------------------------------------------
 
@@ -128,6 +130,7 @@ class VehicleProxy:
         elif msg_id == LOCAL_POSITION_NED:
             self.pos_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
             self.vel_ned_m_s = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+            self._pos_enu_cache = None
             self.position_time_s = now_s
             self.position_boot_ms = int(msg.time_boot_ms)
         elif msg_id == ATTITUDE_QUATERNION:
@@ -179,6 +182,7 @@ class VehicleProxy:
         """Set (or replace) the mission origin, e.g. taken from the first vehicle's home."""
         self.mission_origin = mission_origin
         self.frame = None
+        self._pos_enu_cache = None
         self._update_frame()
 
     def _update_frame(self) -> None:
@@ -193,6 +197,7 @@ class VehicleProxy:
         if self.mission_origin is not None:
             # once per origin: pymap3d is not called per message
             self.frame = VehicleFrame.between(origin, self.mission_origin)
+            self._pos_enu_cache = None
 
     # ---- derived state -----------------------------------------------------------------
 
@@ -201,7 +206,10 @@ class VehicleProxy:
         """Position in the mission frame, ENU m (None until origin and position are known)."""
         if self.frame is None or self.pos_ned_m is None:
             return None
-        return self.frame.pos_enu_from_ned(self.pos_ned_m)
+        if self._pos_enu_cache is None:
+            self._pos_enu_cache = self.frame.pos_enu_from_ned(self.pos_ned_m)
+            self._pos_enu_cache.setflags(write=False)
+        return self._pos_enu_cache
 
     @property
     def vel_enu_m_s(self) -> FloatArray | None:

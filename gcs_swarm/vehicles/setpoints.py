@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 
@@ -139,3 +139,34 @@ def encode_setpoint(
         yaw,
         0.0,
     )
+
+
+def encode_ned_batch(
+    target_systems: list[int],
+    target_component: int,
+    time_boot_ms: int,
+    vel_ned_m_s: NDArray[np.float64],
+    pos_ned_m: NDArray[np.float64] | None,
+) -> list[MAVLinkMessage]:
+    """SET_POSITION_TARGET_LOCAL_NED for many vehicles at once (the control tick's hot path):
+    rows of ``vel_ned_m_s`` (N, 3) and, for position targets, ``pos_ned_m`` (N, 3) (rows with
+    NaN position: velocity only), each already in its vehicle's NED; yaw is left to the
+    vehicle. ValueError for a non-finite velocity."""
+    if not np.all(np.isfinite(vel_ned_m_s)):
+        raise ValueError("non-finite velocity setpoint")
+    t_ms = int(time_boot_ms) & 0xFFFFFFFF
+    make = mavlink2.MAVLink_set_position_target_local_ned_message
+    vel = vel_ned_m_s.tolist()
+    pos = None if pos_ned_m is None else pos_ned_m.tolist()
+    out = []
+    for k, sid in enumerate(target_systems):
+        vn, ve, vd = vel[k]
+        if pos is None or math.isnan(pos[k][0]):
+            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED, MASK_VELOCITY,
+                            0.0, 0.0, 0.0, vn, ve, vd, 0.0, 0.0, 0.0, 0.0, 0.0))
+        else:
+            pn, pe, pd = pos[k]
+            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED,
+                            MASK_POSITION_VELOCITY, pn, pe, pd, vn, ve, vd, 0.0, 0.0, 0.0,
+                            0.0, 0.0))
+    return out
