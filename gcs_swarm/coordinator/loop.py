@@ -90,7 +90,8 @@ class ControlLoop:
         form: SetpointForm | None = None,
     ) -> None:
         self.mission = mission
-        self.motion = motion if motion is not None else motion_for(mission.task)
+        self.motion = motion if motion is not None else motion_for(
+            mission.task, n_vehicles=mission.vehicles.count)
         d_c = mission.control.repulsion_distance_m
         self.safety = safety if safety is not None else SafetyLayer(
             max_speed_m_s=mission.vehicles.max_speed_m_s,

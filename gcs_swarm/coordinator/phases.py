@@ -338,7 +338,8 @@ class MissionPhases:
         """F(0)'s vertices (mission frame, m), from the region motion of the task."""
         from gcs_swarm.coverage.task_motion import motion_for
 
-        return np.asarray(motion_for(self.mission.task).region_at(0.0).vertices_m)
+        return np.asarray(motion_for(
+            self.mission.task, n_vehicles=self.mission.vehicles.count).region_at(0.0).vertices_m)
 
     def _step_takeoff(self, now_s: float) -> None:
         cfg = self.config
