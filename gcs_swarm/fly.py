@@ -140,7 +140,9 @@ class FlyApp:
             source: Hashable = (index, getattr(link, "peers", {}).get(frame.sys_id))
             if frame.msg_id == HEARTBEAT and frame.comp_id == 1:
                 self.route.setdefault(frame.sys_id, link)
-            elif frame.msg_id == LOCAL_POSITION_NED and isinstance(self.clock, SimClock):
+            elif (frame.msg_id == LOCAL_POSITION_NED and isinstance(self.clock, SimClock)
+                  and frame.sys_id in self.session.fleet.vehicles):
+                # only the mission's vehicles drive the clock (never a stranger on the link)
                 self.clock.observe(frame.sys_id, frame.msg.time_boot_ms)
             self.session.handle(frame.msg, self.clock.now_s(), source)
         return on_frame
