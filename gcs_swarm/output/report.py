@@ -12,6 +12,7 @@ from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.coverage.sweep import SweepMotion
 from gcs_swarm.mission.domain import Mission
 from gcs_swarm.output import plots
+from gcs_swarm.output.coverage_map import coverage_map_for, distance_flown_m, field_footprint
 from gcs_swarm.output.files import write_summary, write_trajectory
 from gcs_swarm.output.metrics import (
     Track,
@@ -45,8 +46,22 @@ def summarise(
         "vehicles_lost": lost,
         "final_cvt_error_m": cvt_error_m(track.pos_m[-1][alive_end], final_centroid_m[alive_end]),
     }
+    summary.update(field_summary(mission, track))
     summary.update(extra or {})
     return summary
+
+
+def field_summary(mission: Mission, track: Track) -> dict[str, Any]:
+    """For tasks with a ground field: ``widest_gap_m`` (widest uncovered patch of the field,
+    m) and ``distance_flown_m`` ({system id: path length, m}); empty for other tasks."""
+    cmap = coverage_map_for(mission, track)
+    if cmap is None or len(track.t_s) == 0:
+        return {}
+    flown = distance_flown_m(track)
+    return {
+        "widest_gap_m": cmap.widest_gap_m,
+        "distance_flown_m": {str(i + 1): float(d) for i, d in enumerate(flown)},
+    }
 
 
 def write_outputs(
@@ -58,8 +73,14 @@ def write_outputs(
     *,
     cost: tuple[np.ndarray, np.ndarray] | None = None,
     cell_snapshots: list | None = None,
+    tlog_path: Path | None = None,
 ) -> list[Path]:
-    """Write summary.json, trajectory.csv and the plots; returns the files written."""
+    """Write summary.json, trajectory.csv and the plots; returns the files written.
+
+    Tasks with a ground field also get the coverage report (coverage_map.png, the paper's
+    figures 20-25 and report.html); ``tlog_path`` (a `fly` run's flight.tlog) adds attitude
+    and thrust to it.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [write_summary(out_dir, summary), write_trajectory(out_dir, track)]
     sweep = motion if isinstance(motion, SweepMotion) else None
@@ -79,4 +100,21 @@ def write_outputs(
                                      f"{mission.name}: locational cost H (eq. 8)"))
     if cell_snapshots:
         files.append(plots.plot_cells(out_dir / "voronoi_cells.png", cell_snapshots))
+    files.extend(write_field_report(out_dir, mission, track, summary, tlog_path))
     return files
+
+
+def write_field_report(out_dir: Path, mission: Mission, track: Track, summary: dict[str, Any],
+                       tlog_path: Path | None = None) -> list[Path]:
+    """The coverage report of a field task (no files for other tasks or an empty track)."""
+    from gcs_swarm.output.report_html import write_report  # pymavlink + figures: on use
+    from gcs_swarm.output.tlog_reader import read_flight_attitude
+
+    spec = field_footprint(mission)
+    cmap = coverage_map_for(mission, track)
+    if spec is None or cmap is None or len(track.t_s) == 0:
+        return []
+    flight = None
+    if tlog_path is not None and Path(tlog_path).is_file():
+        flight = read_flight_attitude(tlog_path)
+    return write_report(out_dir, summary, track, cmap, spec[0], spec[1], flight)
