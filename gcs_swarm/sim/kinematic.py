@@ -3,6 +3,11 @@
 Fixed step dt = 1 / control.rate_hz; the control input is held over each step (what a
 digital controller does), so p(t + dt) = p(t) + u dt exactly. Deterministic: the only
 randomness is the mission's seeded start positions.
+
+Survey tasks start with a join phase, as `fly` does: F(t) is held at F(0) until the team has
+joined it (mean |C_Vi - p_i| <= JOIN_TOLERANCE_M, or JOIN_TIMEOUT_S has passed), and only then
+does the task clock start; the mission's duration and failure times count on that clock. The
+paper's cases (barrier, sweep, path) start their task clock at t = 0 as in the paper.
 """
 
 from __future__ import annotations
@@ -11,7 +16,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from gcs_swarm.coverage.control import bounded_law, linear_law, repulsive_law
 from gcs_swarm.coverage.cost import locational_cost
@@ -19,9 +24,40 @@ from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
-from gcs_swarm.mission.domain import ControlConfig, Mission
+from gcs_swarm.mission.domain import ControlConfig, Mission, SurveyTask
 
 FloatArray = NDArray[np.float64]
+
+JOIN_TOLERANCE_M = 0.5  # the coordinator's join_tolerance_m: mean |C_Vi - p_i| to start
+JOIN_TIMEOUT_S = 60.0  # the coordinator's join_timeout_s
+
+
+@dataclass(frozen=True)
+class HeldStart:
+    """A motion on the simulation clock whose task clock starts at ``task_start_s``.
+
+    F(t) = base F(0) before the start, base F(t - task_start_s) after it.
+    """
+
+    base: RegionMotion
+    task_start_s: float
+
+    @property
+    def max_speed_m_s(self) -> float:
+        return self.base.max_speed_m_s
+
+    @property
+    def end_s(self) -> float | None:
+        end = self.base.end_s
+        return None if end is None else end + self.task_start_s
+
+    def region_at(self, t_s: float) -> PlanarRegion:
+        return self.base.region_at(max(t_s - self.task_start_s, 0.0))
+
+    def velocity_of(self, t_s: float, pts_m: ArrayLike) -> FloatArray:
+        if t_s < self.task_start_s:
+            return np.zeros((len(np.atleast_2d(np.asarray(pts_m, dtype=float))), 3))
+        return self.base.velocity_of(t_s - self.task_start_s, pts_m)
 
 
 def control_input(
@@ -59,7 +95,8 @@ class SimulationResult:
 
     t_s (T,), pos_m (T, N, 3), vel_m_s (T, N, 3) (the input u applied from t on),
     centroid_m (T, N, 3) (NaN for lost vehicles), alive (T, N), cost (T,) eq. 8 over live
-    vehicles, regions (T,) F(t) per tick.
+    vehicles, regions (T,) F(t) per tick. ``task_start_s`` is when the task clock started
+    (after the join phase of a survey, else 0); ``motion`` is on the simulation clock.
     """
 
     mission: Mission
@@ -73,6 +110,7 @@ class SimulationResult:
     regions: list[PlanarRegion]
     snapshots: list[Snapshot] = field(default_factory=list)
     completed: bool = True
+    task_start_s: float = 0.0
 
 
 def simulate(
@@ -81,71 +119,89 @@ def simulate(
     on_progress: Callable[[float], None] | None = None,
     snapshot_times_s: Sequence[float] = (),
 ) -> SimulationResult:
-    """Fly the mission's team with eq. 10 from t = 0 to duration_s.
+    """Fly the mission's team with eq. 10 until duration_s has passed on the task clock.
 
-    Failures in the mission (``failures``) remove a vehicle from the partition at their time;
-    its neighbours re-partition at the next tick (the paper's case 5).
+    Failures in the mission (``failures``) remove a vehicle from the partition at their task
+    time; its neighbours re-partition at the next tick (the paper's case 5). A survey first
+    joins F(0) (see the module docstring), so its log is longer than duration_s by the join.
     """
     dt = 1.0 / mission.control.rate_hz
-    steps = round(mission.duration_s / dt)
+    joins = isinstance(mission.task, SurveyTask)
+    task_steps = round(mission.duration_s / dt)
+    max_steps = task_steps + (round(JOIN_TIMEOUT_S / dt) if joins else 0)
     n = mission.vehicles.count
     motion = motion_for(mission.task, n_vehicles=n)
     pos = np.array(mission.vehicles.initial_positions_m, dtype=float)
     alive = np.ones(n, dtype=bool)
     kills = sorted((f.at_s, f.vehicle_index) for f in mission.failures)
     pending_snaps = sorted(snapshot_times_s)
+    start_k: int | None = None if joins else 0  # tick at which the task clock starts
 
-    t_log = np.empty(steps + 1)
-    pos_log = np.empty((steps + 1, n, 3))
-    vel_log = np.zeros((steps + 1, n, 3))
-    cen_log = np.full((steps + 1, n, 3), np.nan)
-    alive_log = np.empty((steps + 1, n), dtype=bool)
-    cost_log = np.empty(steps + 1)
+    t_log = np.empty(max_steps + 1)
+    pos_log = np.empty((max_steps + 1, n, 3))
+    vel_log = np.zeros((max_steps + 1, n, 3))
+    cen_log = np.full((max_steps + 1, n, 3), np.nan)
+    alive_log = np.empty((max_steps + 1, n), dtype=bool)
+    cost_log = np.empty(max_steps + 1)
     regions: list[PlanarRegion] = []
     snapshots: list[Snapshot] = []
 
-    for k in range(steps + 1):
+    k = 0
+    for k in range(max_steps + 1):
         t = k * dt
-        while kills and kills[0][0] <= t + 1e-9:
+        task_t = 0.0 if start_k is None else (k - start_k) * dt
+        while kills and start_k is not None and kills[0][0] <= task_t + 1e-9:
             alive[kills.pop(0)[1]] = False
         live = np.flatnonzero(alive)
-        region = motion.region_at(t)
+        region = motion.region_at(task_t)
         regions.append(region)
         t_log[k], alive_log[k], pos_log[k] = t, alive, pos
+        last = start_k is not None and k - start_k >= task_steps
         if len(live) == 0:
             cost_log[k] = 0.0
+            if last:
+                break
             continue
         part = partition_swarm(region, pos[live], want_cells=True)
         cen_log[k, live] = part.centroid_world_m
         offplane = region.to_b(pos[live])[:, 2]
         cost_log[k] = locational_cost(part.cell_vertices_b, part.projected_b, offplane)
-        while pending_snaps and pending_snaps[0] <= t + 1e-9:
+        while pending_snaps and start_k is not None and pending_snaps[0] <= task_t + 1e-9:
             pending_snaps.pop(0)
             snapshots.append(Snapshot(t, region, live, part))
         u = control_input(
             mission.control, part.centroid_world_m, pos[live], mission.vehicles.comm_range_m
         )
         vel_log[k, live] = u
-        if k == steps:
+        if start_k is None:
+            err = np.linalg.norm(part.centroid_world_m - pos[live], axis=1)
+            if float(err.mean()) <= JOIN_TOLERANCE_M or t >= JOIN_TIMEOUT_S - 1e-9:
+                start_k = k + 1  # the task clock starts with the next tick
+        if last or k == max_steps:
             break
         pos = pos.copy()
         pos[live] += u * dt
         if on_progress is not None:
-            on_progress(t / mission.duration_s)
+            done = task_steps if start_k is None else k - start_k
+            on_progress(max(done, 0) / max(task_steps, 1))
     if on_progress is not None:
         on_progress(1.0)
+    ticks = k + 1
+    task_start_s = (start_k if start_k is not None else ticks) * dt
+    timed = HeldStart(motion, task_start_s) if joins else motion
     end = motion.end_s
     completed = bool(alive.any()) and (end is None or end <= mission.duration_s + 1e-9)
     return SimulationResult(
         mission=mission,
-        motion=motion,
-        t_s=t_log,
-        pos_m=pos_log,
-        vel_m_s=vel_log,
-        centroid_m=cen_log,
-        alive=alive_log,
-        cost=cost_log,
+        motion=timed,
+        t_s=t_log[:ticks],
+        pos_m=pos_log[:ticks],
+        vel_m_s=vel_log[:ticks],
+        centroid_m=cen_log[:ticks],
+        alive=alive_log[:ticks],
+        cost=cost_log[:ticks],
         regions=regions,
         snapshots=snapshots,
         completed=completed,
+        task_start_s=task_start_s,
     )
