@@ -11,11 +11,12 @@ vehicle the track is densified to half a cell, so the map shows the swept footpr
 not depend on the logging rate.
 
 Widest gap: gaps are field cells (outside exclusion zones) seen by no vehicle. Their width is
-the diameter of the largest disc inscribed in the uncovered set, from the Euclidean distance
-transform (distance of each gap cell centre to the nearest non-gap cell centre, d):
-``widest_gap_m = (2 max d - 1 cell)``. For a straight uncovered strip of k cells this is k
-cells for odd k and k - 1 for even k, so within one cell of the true width; a long thin strip
-is measured across, not along.
+the diameter of the largest disc inscribed in the union of the uncovered cells, from the
+Euclidean distance transform on the grid refined x2 (each cell split into 2 x 2 half-cells; d =
+distance of a half-cell centre to the nearest covered half-cell centre, in half-cells):
+``widest_gap_m = max d x cell_m``. An uncovered strip k cells wide measures exactly k cells,
+a single cell one cell; the true (continuous) width of a strip holding k cell centres is within
+one cell of that. A long thin strip is measured across, not along.
 """
 
 from __future__ import annotations
@@ -96,8 +97,11 @@ def widest_gap_m(gaps: BoolArray, cell_m: float) -> float:
     """
     if not gaps.any():
         return 0.0
-    dist_cells = distance_transform_edt(np.pad(gaps, 1, constant_values=False))
-    return float((2.0 * float(np.max(dist_cells)) - 1.0) * cell_m)
+    rows, cols = np.flatnonzero(gaps.any(axis=1)), np.flatnonzero(gaps.any(axis=0))
+    crop = gaps[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]  # the rest is covered anyway
+    halves = np.repeat(np.repeat(crop, 2, axis=0), 2, axis=1)
+    dist_halves = distance_transform_edt(np.pad(halves, 1, constant_values=False))
+    return float(np.max(dist_halves)) * cell_m
 
 
 def distance_flown_m(track: Track) -> FloatArray:

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from pymavlink import mavutil
+
+from gcs_swarm.mavlink import dialect  # noqa: F401  (sets MAVLINK20 before mavutil loads)
 
 FloatArray = NDArray[np.float64]
 
@@ -55,6 +56,8 @@ def read_flight_attitude(path: str | Path) -> FlightAttitude:
     att: dict[int, list[tuple[float, float, float, float]]] = defaultdict(list)
     echoed: dict[int, list[tuple[float, float]]] = defaultdict(list)
     commanded: dict[int, list[tuple[float, float]]] = defaultdict(list)
+    from pymavlink import mavutil  # after the dialect import above: MAVLink 2
+
     conn = mavutil.mavlink_connection(str(path))
     try:
         while True:
