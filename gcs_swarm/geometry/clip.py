@@ -107,19 +107,23 @@ def clean_ring(ring: FloatArray, tol_m: float) -> FloatArray:
 
 
 
-def exact_cells(region_b: FloatArray, pts_b: FloatArray) -> list[shapely.Geometry]:
+def exact_cells(
+    region_b: FloatArray, pts_b: FloatArray, rows: IntArray | None = None
+) -> list[shapely.Geometry]:
     """Each generator's bounded Voronoi cell as a shapely geometry, by plain overlay.
 
     Q ∩ {q : (q - m_ij) . (p_j - p_i) <= 0 for all j != i}: O(n^2) half-planes, each a convex
     overlay, so it is robust where a clipped ring (bridges, notch passes) is hard to read as a
     point set. For plots and checks, not for the per-tick path (masses and centroids come from
     `moments`). Coincident generators (after tie-breaking there are none) would share a cell.
+    ``rows``: only these generators' cells (default all), in that order.
     """
     region = shapely.Polygon(region_b)
     lo, hi = region_b.min(axis=0), region_b.max(axis=0)
     reach = 4.0 * float(np.max(hi - lo)) + 1.0
     cells: list[shapely.Geometry] = []
-    for i, p in enumerate(pts_b):
+    for i in range(len(pts_b)) if rows is None else rows:
+        p = pts_b[i]
         d = np.delete(pts_b, i, axis=0) - p
         dist = np.hypot(d[:, 0], d[:, 1])
         keep = dist > 0.0

@@ -102,12 +102,14 @@ def test_limited_range_cell_is_a_superset_then_equal(shape, n, frac, seed):
     pos = generators_in_box(region, n, rng, margin=0.0, off_plane_m=0.0)
     part = partition_swarm(region, pos)
     r_c = frac * region.scale_m
-    swarm_cells = exact_cells(region.polygon_b, part.projected_b)
-    for i in range(n):
+    sample = rng.choice(n, size=min(n, 6), replace=False)  # the overlays are O(n^2): sample
+    swarm_cells = dict(zip(sample, exact_cells(region.polygon_b, part.projected_b, sample),
+                           strict=True))
+    for i in sample:
         cell, mass, *_ = cell_of_vehicle(region, i, pos, r_c)
         heard = np.flatnonzero(np.linalg.norm(pos - pos[i], axis=1) <= r_c)  # eq. 2, incl. i
-        local = exact_cells(region.polygon_b, part.projected_b[heard])[
-            int(np.flatnonzero(heard == i)[0])]
+        me = np.flatnonzero(heard == i)
+        local = exact_cells(region.polygon_b, part.projected_b[heard], me)[0]
         assert mass == pytest.approx(local.area, rel=1e-7, abs=1e-9 * region.area_m2)
         assert ring_moments(cell)[0] == pytest.approx(mass, rel=1e-9, abs=1e-9)
         assert shapely.difference(swarm_cells[i], local, grid_size=1e-9).area <= 1e-7
