@@ -133,22 +133,34 @@ def decompose(free_track: BaseGeometry) -> list[Cell]:
     return sorted(cells, key=lambda c: (c.y_min_m, c.polygon.bounds[0]))
 
 
-def cell_lanes(cell: Cell, swath_m: float, depth_m: float) -> list[FloatArray]:
+def cell_lanes(cell: Cell, swath_m: float, depth_m: float,
+               reach_m: float = 0.0) -> list[FloatArray]:
     """Lanes of one cell in the track frame, each a (2, 2) [[x0, y], [x1, y]] segment.
 
     ceil(height / swath) lanes evenly spaced so their swaths tile the cell's across-track
-    extent exactly; each lane is the cell's interval on its centre line, inset by half the
-    along-track depth of F so F(t) stays inside the cell at the lane ends.
+    extent exactly. Each lane spans the cell's along-track extent over its own strip of the
+    cell (not just its centre line), so where the cell's edge is slanted the lane runs on
+    until the team's rectangle has swept the strip's far corner, but at most ``reach_m``
+    (m) past the centre line's interval; it is then inset by half the along-track depth of
+    F, so F's leading edge just reaches the strip's end.
     """
     height = cell.y_max_m - cell.y_min_m
     count = max(1, math.ceil(height / swath_m - 1e-9))
+    x_lo, _, x_hi, _ = cell.polygon.bounds
     lanes = []
     for k in range(count):
-        y = cell.y_min_m + (k + 0.5) * height / count
+        y_lo = cell.y_min_m + k * height / count
+        y = y_lo + 0.5 * height / count
         span = cell.interval_at(y)
         if span is None:
             continue
         a, b = span
+        if reach_m > 0.0:
+            strip = cell.polygon.intersection(
+                box(x_lo - 1.0, y_lo, x_hi + 1.0, y_lo + height / count))
+            if not strip.is_empty:
+                sa, _, sb, _ = strip.bounds
+                a, b = max(min(a, sa), a - reach_m), min(max(b, sb), b + reach_m)
         if b - a > depth_m:
             a, b = a + depth_m / 2.0, b - depth_m / 2.0
         else:  # shorter than F: visit its middle
