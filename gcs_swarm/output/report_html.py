@@ -249,8 +249,8 @@ def write_report(out_dir: Path, summary: dict[str, Any], track: Track, cmap: Cov
     ]
     notes = []
     if flight is None or not flight.attitude:
-        notes.append("No attitude or thrust figures: this run has no flight.tlog with ATTITUDE "
-                     "messages (the kinematic simulation models positions only).")
+        notes.append("No attitude or thrust figures: no flight.tlog with ATTITUDE messages was "
+                     "given (a kinematic `simulate` run models positions only).")
     else:
         figures.append(("Roll, pitch, yaw vs time (figure 24), from flight.tlog ATTITUDE",
                         plot_attitude(out_dir / "attitude.png", flight,
