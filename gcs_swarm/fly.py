@@ -213,11 +213,14 @@ class FlyApp:
         view()
 
     async def _control(self, stop: asyncio.Event) -> None:
-        """Tick at the session's rate, paced on the monotonic wall clock at rate x K: the
-        mission clock never runs faster than K x wall time (it follows the simulator, which
-        may lag or advance in bursts), so every mission second gets at least ``rate`` ticks
-        unless the coordinator itself overruns; then missed ticks are skipped, not burst."""
-        period_s = 1.0 / (self.session.tick_rate_hz * self.clock.speed)  # wall seconds
+        """Tick at the session's rate: on the monotonic wall clock at rate x K, and sooner
+        when the mission clock has advanced a whole period since the last tick. The mission
+        clock follows the simulator, which may lag (then the wall pace still gives at least
+        ``rate`` ticks per mission second) or catch up in a burst (then the mission pace keeps
+        setpoints going at ``rate`` of simulated time, or PX4 would see an offboard loss).
+        Overruns skip missed ticks, never burst them."""
+        dt_s = 1.0 / self.session.tick_rate_hz  # mission seconds
+        period_s = dt_s / self.clock.speed  # wall seconds
         next_wall = time.monotonic()
         while not self.session.finished:
             now = self.clock.now_s()
@@ -230,7 +233,8 @@ class FlyApp:
             wall = time.monotonic()
             if next_wall < wall - period_s:  # overloaded: skip missed ticks
                 next_wall = wall
-            await asyncio.sleep(max(next_wall - wall, 0.0))
+            delay = min(next_wall - wall, self.clock.wall_s(now + dt_s - self.clock.now_s()))
+            await asyncio.sleep(max(delay, 0.0))
 
 
 def write_fly_outputs(out: Path, session: CoordinatorSession, *,

@@ -37,8 +37,9 @@ from .safety import SafetyLayer
 
 FloatArray = NDArray[np.float64]
 
-#: The attitude loop's rate, Hz of mission time (section 8 flies the law at >= 50 Hz).
-ATTITUDE_RATE_HZ = 50.0
+#: The attitude loop's nominal rate, Hz of mission time. Section 8 needs >= 50 Hz; the
+#: margin absorbs the ticks a loaded machine makes the coordinator skip (never burst).
+ATTITUDE_RATE_HZ = 60.0
 #: Half-step of the central difference that gives F(t)'s acceleration c'' at a centroid, s.
 ACCEL_DIFF_S = 0.05
 #: Largest tilt of the thrust axis from vertical (PX4 MPC_TILTMAX_AIR is 45 deg).

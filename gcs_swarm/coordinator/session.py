@@ -20,7 +20,7 @@ from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 from gcs_swarm.mission.domain import Mission
 from gcs_swarm.vehicles.fleet import Fleet, Outgoing
 from gcs_swarm.vehicles.setpoints import (
-    attitude_setpoint,
+    attitude_setpoints,
     encode_ned_batch,
     encode_setpoint,
 )
@@ -258,10 +258,10 @@ class CoordinatorSession:
             return rest
         out = tracker.commands(t_task_s, ids, np.array(pos), np.array(vel), np.array(rot),
                                self._hold_m)
-        for sid, ac in zip(ids, out, strict=True):
-            v = fleet.vehicles[sid]
-            assert v.frame is not None
-            sp = attitude_setpoint(v.frame, ac.rot_enu_flu, ac.thrust_norm)
-            fleet.send(sid, encode_setpoint(sp, sid, v.component_id, boot_ms))
-            self.stats.setpoints += 1
+        frames = [fleet.vehicles[sid].frame for sid in ids]
+        sps = attitude_setpoints(frames, np.array([ac.rot_enu_flu for ac in out]),  # type: ignore[arg-type]
+                                 np.array([ac.thrust_norm for ac in out]))
+        for sid, sp in zip(ids, sps, strict=True):
+            fleet.send(sid, encode_setpoint(sp, sid, 1, boot_ms))
+        self.stats.setpoints += len(ids)
         return rest

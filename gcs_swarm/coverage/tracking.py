@@ -149,10 +149,19 @@ def flat_attitude(force: ArrayLike, yaw_rad: ArrayLike = 0.0) -> FloatArray:
     z_b = f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-12)
     psi = np.broadcast_to(np.asarray(yaw_rad, dtype=float), (len(f),))
     y_c = np.column_stack([-np.sin(psi), np.cos(psi), np.zeros(len(f))])
-    x_b = np.cross(y_c, z_b)
-    x_b /= np.maximum(np.linalg.norm(x_b, axis=1, keepdims=True), 1e-12)
-    y_b = np.cross(z_b, x_b)
+    x_b = _cross(y_c, z_b)
+    x_b /= np.maximum(np.sqrt((x_b * x_b).sum(axis=1, keepdims=True)), 1e-12)
+    y_b = _cross(z_b, x_b)
     return np.stack([x_b, y_b, z_b], axis=2)
+
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Row-wise a x b of (N, 3) arrays (np.cross is slow for small N)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def collective_thrust(force: ArrayLike, rot_now: ArrayLike) -> FloatArray:

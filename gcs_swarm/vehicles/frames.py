@@ -105,30 +105,28 @@ class VehicleFrame:
 
 
 def quat_wxyz_from_rotmat(rot: ArrayLike) -> FloatArray:
-    """Unit quaternions (N, 4) w, x, y, z (w >= 0) of rotation matrices (N, 3, 3)."""
+    """Unit quaternions (N, 4) w, x, y, z (w >= 0) of rotation matrices (N, 3, 3).
+
+    Vectorised Shepperd's method: per row, the branch with the largest pivot of
+    (trace, m00, m11, m22), which keeps the division well conditioned."""
     r = np.asarray(rot, dtype=float).reshape(-1, 3, 3)
-    out = np.empty((len(r), 4))
-    for k, m in enumerate(r):  # Shepperd's method: the branch with the largest pivot
-        tr = m[0, 0] + m[1, 1] + m[2, 2]
-        if tr > 0:
-            s = 2.0 * np.sqrt(tr + 1.0)
-            q = (0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s,
-                 (m[1, 0] - m[0, 1]) / s)
-        elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-            q = ((m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s,
-                 (m[0, 2] + m[2, 0]) / s)
-        elif m[1, 1] > m[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-            q = ((m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s,
-                 (m[1, 2] + m[2, 1]) / s)
-        else:
-            s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-            q = ((m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s,
-                 0.25 * s)
-        out[k] = q
-    out *= np.where(out[:, :1] < 0, -1.0, 1.0)
-    return np.asarray(out / np.linalg.norm(out, axis=1, keepdims=True))
+    m00, m11, m22 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
+    tr = m00 + m11 + m22
+    d21, d02, d10 = r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]
+    s01, s02, s12 = r[:, 0, 1] + r[:, 1, 0], r[:, 0, 2] + r[:, 2, 0], r[:, 1, 2] + r[:, 2, 1]
+    branch = np.argmax(np.stack([tr, m00, m11, m22], axis=1), axis=1)
+    pivot = np.choose(branch, [1.0 + tr, 1.0 + m00 - m11 - m22, 1.0 + m11 - m00 - m22,
+                               1.0 + m22 - m00 - m11])
+    s = 2.0 * np.sqrt(np.maximum(pivot, 1e-300))
+    quarter = 0.25 * s
+    q = np.empty((len(r), 4))
+    # rows of (w, x, y, z) per branch: the pivot's component is s/4, the others over s
+    cols = [(quarter, d21 / s, d02 / s, d10 / s), (d21 / s, quarter, s01 / s, s02 / s),
+            (d02 / s, s01 / s, quarter, s12 / s), (d10 / s, s02 / s, s12 / s, quarter)]
+    for c in range(4):
+        q[:, c] = np.choose(branch, [cols[b][c] for b in range(4)])
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    return np.asarray(q / np.linalg.norm(q, axis=1, keepdims=True))
 
 
 def rotmat_from_quat_wxyz(quat_wxyz: ArrayLike) -> FloatArray:
@@ -136,11 +134,17 @@ def rotmat_from_quat_wxyz(quat_wxyz: ArrayLike) -> FloatArray:
     q = np.asarray(quat_wxyz, dtype=float).reshape(-1, 4)
     q = q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
     w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1),
-    ], axis=1)
+    out = np.empty((len(q), 3, 3))
+    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    out[:, 0, 1] = 2 * (x * y - w * z)
+    out[:, 0, 2] = 2 * (x * z + w * y)
+    out[:, 1, 0] = 2 * (x * y + w * z)
+    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    out[:, 1, 2] = 2 * (y * z - w * x)
+    out[:, 2, 0] = 2 * (x * z - w * y)
+    out[:, 2, 1] = 2 * (y * z + w * x)
+    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
 
 
 def origin_from_home(

@@ -114,6 +114,7 @@ class VehicleProxy:
         self._home_origin: Origin | None = None
         #: pos_enu_m of the latest position (read several times per control tick)
         self._pos_enu_cache: FloatArray | None = None
+        self._rot_enu_cache: FloatArray | None = None
 
     # ---- input -------------------------------------------------------------------------
 
@@ -136,12 +137,14 @@ class VehicleProxy:
         elif msg_id == ATTITUDE_QUATERNION:
             self.quat_ned_frd_wxyz = np.array([msg.q1, msg.q2, msg.q3, msg.q4], dtype=float)
             self.attitude_time_s = now_s
+            self._rot_enu_cache = None
         elif msg_id == ATTITUDE:
             self.attitude = Attitude(
                 msg.roll, msg.pitch, msg.yaw, msg.rollspeed, msg.pitchspeed, msg.yawspeed
             )
             if self.quat_ned_frd_wxyz is None or self.attitude_time_s is None:
                 self.quat_ned_frd_wxyz = _quat_from_euler(msg.roll, msg.pitch, msg.yaw)
+                self._rot_enu_cache = None
         elif msg_id == SYS_STATUS:
             self.sys_status_seen = True
             self.sensors_present = int(msg.onboard_control_sensors_present)
@@ -182,7 +185,7 @@ class VehicleProxy:
         """Set (or replace) the mission origin, e.g. taken from the first vehicle's home."""
         self.mission_origin = mission_origin
         self.frame = None
-        self._pos_enu_cache = None
+        self._pos_enu_cache = self._rot_enu_cache = None
         self._update_frame()
 
     def _update_frame(self) -> None:
@@ -197,7 +200,7 @@ class VehicleProxy:
         if self.mission_origin is not None:
             # once per origin: pymap3d is not called per message
             self.frame = VehicleFrame.between(origin, self.mission_origin)
-            self._pos_enu_cache = None
+            self._pos_enu_cache = self._rot_enu_cache = None
 
     # ---- derived state -----------------------------------------------------------------
 
@@ -224,8 +227,11 @@ class VehicleProxy:
         the origin and ATTITUDE_QUATERNION (or ATTITUDE) are known)."""
         if self.frame is None or self.quat_ned_frd_wxyz is None:
             return None
-        rot_ned_frd = rotmat_from_quat_wxyz(self.quat_ned_frd_wxyz)[0]
-        return self.frame.rot_enu_flu_from_ned_frd(rot_ned_frd)
+        if self._rot_enu_cache is None:
+            rot_ned_frd = rotmat_from_quat_wxyz(self.quat_ned_frd_wxyz)[0]
+            self._rot_enu_cache = self.frame.rot_enu_flu_from_ned_frd(rot_ned_frd)
+            self._rot_enu_cache.setflags(write=False)
+        return self._rot_enu_cache
 
     @property
     def home_enu_m(self) -> FloatArray | None:

@@ -19,6 +19,7 @@ from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 from .frames import VehicleFrame, quat_wxyz_from_rotmat
 
 MAV_FRAME_LOCAL_NED = 1
+_FLU_FRD = np.array([1.0, -1.0, -1.0])  # column scale: body FLU <-> FRD
 MASK_VELOCITY_YAW = 0x09C7  # MAVSDK set_velocity_ned: vx,vy,vz + yaw
 MASK_VELOCITY = 0x0DC7  # velocity only (yaw and yaw rate ignored: PX4 keeps its heading)
 MASK_POSITION_VELOCITY_YAW = 0x09C0  # MAVSDK set_position_velocity_ned: pos + vel ff + yaw
@@ -95,6 +96,20 @@ def attitude_setpoint(frame: VehicleFrame, rot_enu_flu: ArrayLike,
         raise ValueError(f"non-finite attitude setpoint {q}, {thrust_norm}")
     return AttitudeThrust((float(q[0]), float(q[1]), float(q[2]), float(q[3])),
                           float(min(max(thrust_norm, 0.0), 1.0)))
+
+
+def attitude_setpoints(frames: list[VehicleFrame], rot_enu_flu: NDArray[np.float64],
+                       thrust_norm: NDArray[np.float64]) -> list[AttitudeThrust]:
+    """`attitude_setpoint` for many vehicles at once: attitudes (N, 3, 3) and thrusts (N,),
+    row k in ``frames[k]``'s NED (one batched conversion: the attitude loop's hot path)."""
+    rot_enu_from_ned = np.array([f.rot_enu_from_ned for f in frames])
+    rot_ned_frd = np.matmul(rot_enu_from_ned.transpose(0, 2, 1), rot_enu_flu) * _FLU_FRD
+    quats = quat_wxyz_from_rotmat(rot_ned_frd)
+    thrust = np.clip(thrust_norm, 0.0, 1.0)
+    if not (np.all(np.isfinite(quats)) and np.all(np.isfinite(thrust))):
+        raise ValueError("non-finite attitude setpoint")
+    return [AttitudeThrust((q[0], q[1], q[2], q[3]), t)
+            for q, t in zip(quats.tolist(), thrust.tolist(), strict=True)]
 
 
 def encode_setpoint(

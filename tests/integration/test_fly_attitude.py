@@ -69,6 +69,7 @@ def test_crop_field_in_attitude_form_is_covered_with_50_hz_attitude_targets(tmp_
     log = mavutil.mavlink_connection(str(out / "flight.tlog"))
     stamps: dict[int, list[float]] = {1: [], 2: [], 3: []}
     others = 0
+    thrusts: list[float] = []
     while (msg := log.recv_match(type=["SET_ATTITUDE_TARGET",
                                        "SET_POSITION_TARGET_LOCAL_NED"])) is not None:
         t = msg.time_boot_ms / 1000.0
@@ -76,10 +77,14 @@ def test_crop_field_in_attitude_form_is_covered_with_50_hz_attitude_targets(tmp_
             continue
         if msg.get_type() == "SET_ATTITUDE_TARGET":
             stamps[msg.target_system].append(t)
-            assert 0.3 < msg.thrust < 0.9  # around the X500's 0.59 hover
+            thrusts.append(msg.thrust)
         else:
             others += 1
     assert others == 0
+    # the law's collective thrust sits at the X500's hover fraction (0.592) while it cruises,
+    # and never drops below MIN_UP_ACCEL (0.3 g x 0.592) or saturates
+    assert np.median(thrusts) == pytest.approx(0.592, abs=0.05)
+    assert min(thrusts) > 0.15 and max(thrusts) < 1.0
     for sid, ts in stamps.items():
         assert len(ts) / (run_end - run_start) >= 50.0, sid
         assert np.diff(ts).max() < 0.5, sid  # never a gap near PX4's offboard timeout
