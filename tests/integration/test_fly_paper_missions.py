@@ -1,5 +1,7 @@
 """The paper's flown missions with `fly` on the built-in simulator (sped up): the section 8.3
-crop field in the velocity and position setpoint forms, and case 5's failures."""
+crop field (the whole field in the velocity form; the position and attitude forms fly a
+shortened field in test_fly_setpoint_forms.py, to keep the suite's wall time), and case 5's
+failures."""
 
 from __future__ import annotations
 
@@ -28,7 +30,7 @@ def _swarm_velocity(data: np.ndarray, t0: float, t1: float) -> np.ndarray:
     return data[sel][:, 5:7].mean(axis=0)
 
 
-@pytest.mark.parametrize("form", ["velocity", "position"])
+@pytest.mark.parametrize("form", ["velocity"])
 def test_crop_field_is_covered_with_the_papers_turns(tmp_path, form) -> None:
     text = (MISSIONS / "sitl-crop-field.yaml").read_text()
     mission_path = tmp_path / "crop.yaml"

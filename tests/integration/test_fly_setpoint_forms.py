@@ -1,6 +1,8 @@
-"""The attitude setpoint form (section 8's tracking law in the coordinator, SET_ATTITUDE_TARGET
-at >= 50 Hz) flown with `fly` on the built-in simulator: a shortened sitl-crop-field (two
-strips of a 16 x 20 m field, the paper's gains) must be covered."""
+"""The position and attitude setpoint forms flown with `fly` on the built-in simulator: a
+shortened sitl-crop-field (two strips of a 16 x 20 m field, a corner, the paper's gains) must
+be covered, and flight.tlog must hold only that form's setpoints for every vehicle during the
+task: SET_POSITION_TARGET_LOCAL_NED at the partition rate (20 Hz), or SET_ATTITUDE_TARGET
+(section 8's tracking law in the coordinator) at >= 50 Hz of mission time."""
 
 from __future__ import annotations
 
@@ -20,10 +22,10 @@ SPEED = 5.0
 D_C = 0.5
 
 
-def _short_crop_field(tmp: Path) -> Path:
+def _short_crop_field(tmp: Path, form: str) -> Path:
     text = MISSION.read_text()
     for old, new in (
-        ("setpoint: velocity", "setpoint: attitude"),
+        ("setpoint: velocity", f"setpoint: {form}"),
         ("duration: 190", "duration: 52"),
         ("""    waypoints: [[0, 0, 2], [0, 38, 2], [8, 38, 2], [8, 0, 2], [16, 0, 2], [16, 38, 2],
                 [24, 38, 2], [24, 0, 2]]""",
@@ -38,14 +40,18 @@ def _short_crop_field(tmp: Path) -> Path:
     return path
 
 
-def test_crop_field_in_attitude_form_is_covered_with_50_hz_attitude_targets(tmp_path) -> None:
+@pytest.mark.parametrize(("form", "message", "min_rate_hz"), [
+    ("position", "SET_POSITION_TARGET_LOCAL_NED", 19.0),
+    ("attitude", "SET_ATTITUDE_TARGET", 50.0),
+])
+def test_short_crop_field_is_covered_in_each_form(tmp_path, form, message, min_rate_hz) -> None:
     out = tmp_path / "out"
-    code = run_fly(fly_args(_short_crop_field(tmp_path), out, speed=SPEED,
+    code = run_fly(fly_args(_short_crop_field(tmp_path, form), out, speed=SPEED,
                             sim_ports=free_port_bases(3)))
     summary = read_summary(out)
     events = summary["events"]
     assert code == 0, "\n".join(events)
-    assert summary["setpoint_form"] == "attitude"
+    assert summary["setpoint_form"] == form
 
     data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     xs, ys = np.meshgrid(np.arange(0.125, 16, 0.25), np.arange(0.125, 20, 0.25))
@@ -59,11 +65,14 @@ def test_crop_field_in_attitude_form_is_covered_with_50_hz_attitude_targets(tmp_
     strip = (data[:, 0] > 5) & (data[:, 0] < 17)
     assert data[strip, 6].mean() == pytest.approx(1.0, abs=0.15)
     assert np.abs(data[strip, 4] - 2.0).max() < 1.2  # vertical stagger of take-off removed
+    # the corner at task time 20 s: north along the strip, then east to the next one
+    turn = data[(data[:, 0] > 22) & (data[:, 0] < 28)]
+    assert turn[:, 5].mean() > 0.5 and abs(turn[:, 6].mean()) < 0.3
     assert summary["min_separation_flight_m"] >= D_C
     assert np.linalg.norm(data[:, 5:8], axis=1).max() <= 3.5
 
-    # the tlog: SET_ATTITUDE_TARGET (and no other setpoint) to every vehicle during the task
-    # at >= 50 Hz of mission time (its time_boot_ms is the coordinator's mission clock, ms)
+    # the tlog: only this form's setpoints to every vehicle during the task, at its rate of
+    # mission time (their time_boot_ms is the coordinator's mission clock, ms)
     run_start = next(float(e.split()[0]) for e in events if e.endswith("phase run"))
     run_end = next(float(e.split()[0]) for e in events if e.endswith("phase end"))
     log = mavutil.mavlink_connection(str(out / "flight.tlog"))
@@ -75,16 +84,18 @@ def test_crop_field_in_attitude_form_is_covered_with_50_hz_attitude_targets(tmp_
         t = msg.time_boot_ms / 1000.0
         if not run_start <= t <= run_end:
             continue
-        if msg.get_type() == "SET_ATTITUDE_TARGET":
-            stamps[msg.target_system].append(t)
-            thrusts.append(msg.thrust)
-        else:
+        if msg.get_type() != message:
             others += 1
+            continue
+        stamps[msg.target_system].append(t)
+        if form == "attitude":
+            thrusts.append(msg.thrust)
     assert others == 0
-    # the law's collective thrust sits at the X500's hover fraction (0.592) while it cruises,
-    # and never drops below MIN_UP_ACCEL (0.3 g x 0.592) or saturates
-    assert np.median(thrusts) == pytest.approx(0.592, abs=0.05)
-    assert min(thrusts) > 0.15 and max(thrusts) < 1.0
     for sid, ts in stamps.items():
-        assert len(ts) / (run_end - run_start) >= 50.0, sid
+        assert len(ts) / (run_end - run_start) >= min_rate_hz, sid
         assert np.diff(ts).max() < 0.5, sid  # never a gap near PX4's offboard timeout
+    if form == "attitude":
+        # the law's collective thrust sits at the X500's hover fraction (0.592) while it
+        # cruises, and never drops below MIN_UP_ACCEL (0.3 g x 0.592) or saturates
+        assert np.median(thrusts) == pytest.approx(0.592, abs=0.05)
+        assert min(thrusts) > 0.15 and max(thrusts) < 1.0
