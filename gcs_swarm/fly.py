@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import dataclasses
+import gc
 import signal
 import time
 from collections.abc import Callable, Hashable
@@ -368,6 +369,11 @@ def run_fly(args: argparse.Namespace) -> int:
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
+        # everything loaded so far (numpy, scipy, pymavlink, the mission) lives for the whole
+        # run: out of the collector's reach, a full collection cannot pause the control loop
+        # for tens of ms (at --speed 5, 0.2 s of wall time is PX4's 1 s offboard timeout)
+        gc.collect()
+        gc.freeze()
         clock.start()  # before any frame can arrive (frames are stamped with the clock)
         await app.open()  # bind before the vehicles start talking
         sim = BuiltinSimulator(plan.simulator, plan.out) if plan.simulator else None
