@@ -97,7 +97,16 @@ def decompose(free_track: BaseGeometry) -> list[Cell]:
     slabs: list[list[Polygon]] = []
     for y_lo, y_hi in itertools.pairwise(ys):
         piece = region.intersection(box(x0 - 1.0, y_lo, x1 + 1.0, y_hi))
-        slabs.append(sorted(polygons_of(piece), key=lambda p: p.bounds[0]))
+        # the rounded slab edge can sit a hair past a valley vertex and join two pieces by a
+        # neck of float width: open such necks before splitting the slab into pieces
+        parts: list[Polygon] = []
+        for poly in polygons_of(piece):
+            opened = polygons_of(poly.buffer(-_EPS_M, join_style="mitre"))
+            if len(opened) > 1:
+                parts.extend(p.buffer(_EPS_M, join_style="mitre") for p in opened)
+            else:  # one piece (or a slab too thin to open): as it is
+                parts.append(poly)
+        slabs.append(sorted(parts, key=lambda p: p.bounds[0]))
     # union-find over (slab, index); merge one-to-one vertical neighbours
     parent: dict[tuple[int, int], tuple[int, int]] = {}
 

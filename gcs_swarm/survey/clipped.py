@@ -1,7 +1,5 @@
 """F(t) clipped to where the team may fly: the planner's rectangle minus keep-out ground.
 
-Work in progress: not wired into the planner yet (see /work/notes/survey-clip-wip.patch).
-
 The lane rectangle of `WaypointPath` is as wide as the team; at a slanted field edge, beside
 an exclusion zone or an inflated obstacle it reaches over ground no vehicle may fly over.
 `ClippedPath` intersects it, at every instant, with the allowed region (the field minus the
@@ -20,11 +18,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
-from shapely.geometry import LineString, Polygon
+from shapely.geometry import LineString, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import nearest_points
 
 from gcs_swarm.coverage.motion import WaypointPath
+from gcs_swarm.errors import GeometryError
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.survey.cells import polygons_of
 
@@ -53,6 +52,48 @@ def _without_holes(poly: Polygon) -> Polygon:
         parts = polygons_of(poly.difference(slit))
         poly = max(parts, key=lambda p: p.area)
     return poly
+
+
+def _despiked(poly: Polygon) -> Polygon:
+    """The polygon without zero-width spikes (a vertex whose two edges run back on each
+    other), which overlays leave where outlines share an edge; a PlanarRegion rejects them."""
+    ring = [np.asarray(c) for c in poly.exterior.coords[:-1]]
+    changed = True
+    while changed and len(ring) > 3:
+        changed = False
+        for i in range(len(ring)):
+            a, b, c = ring[i - 1], ring[i], ring[(i + 1) % len(ring)]
+            u, v = a - b, c - b
+            lu, lv = float(np.linalg.norm(u)), float(np.linalg.norm(v))
+            if lu < _SIMPLIFY_M or lv < _SIMPLIFY_M or (
+                abs(float(u[0] * v[1] - u[1] * v[0])) <= 1e-3 * lu * lv
+                and float(np.dot(u, v)) > 0.0
+            ):
+                del ring[i]
+                changed = True
+                break
+    return Polygon(ring)
+
+
+def _half_plane_beyond(bad: Polygon, centre_m: FloatArray, rect: Polygon) -> Polygon | None:
+    """The part of ``rect`` beyond the supporting line of ``bad``'s hull nearest the centre.
+
+    Cutting F along that line instead of around ``bad`` keeps F convex, so every Voronoi
+    cell is convex and every centroid lies in F: a notched F has C-shaped cells whose
+    centroids can fall in the notch, over the very ground F was clipped to avoid. None when
+    the centre is over the hull (then F is notched).
+    """
+    hull = bad.convex_hull
+    if hull.buffer(1e-9).contains(Point(centre_m)):
+        return None
+    near, _ = nearest_points(hull, Point(centre_m))
+    q = np.asarray(near.coords[0])
+    normal = centre_m - q
+    normal /= np.linalg.norm(normal)
+    span = 4.0 * (rect.length + 1.0)  # beyond any corner of F
+    side = np.array([-normal[1], normal[0]]) * span
+    beyond = Polygon([q + side, q - side, q - side - normal * span, q + side - normal * span])
+    return beyond.intersection(rect)
 
 
 @dataclass(frozen=True)
@@ -91,17 +132,40 @@ class ClippedPath:
         rect = Polygon(self.base.region_at(t_s).vertices_m[:, :2])
         if self.allowed.contains(rect):
             return rect
-        parts = polygons_of(rect.intersection(self.allowed))
+        centre = np.asarray(rect.centroid.coords[0])
+        keep = rect
+        notched: list[Polygon] = []
+        for bad in polygons_of(rect.difference(self.allowed)):
+            cut = _half_plane_beyond(bad, centre, rect)
+            if cut is None:
+                notched.append(bad)
+            else:
+                keep = keep.difference(cut)
+        for bad in notched:
+            keep = keep.difference(bad)
+        parts = polygons_of(keep)
         if not parts:  # F wholly over keep-out ground (cannot happen on a planned path)
             return rect
-        centre = rect.centroid
-        holding = [p for p in parts if p.buffer(1e-6).contains(centre)]
+        holding = [p for p in parts if p.buffer(1e-6).contains(rect.centroid)]
         piece = _without_holes(holding[0] if holding else max(parts, key=lambda p: p.area))
-        return piece.simplify(_SIMPLIFY_M)
+        return _despiked(piece.simplify(_SIMPLIFY_M))
 
     def region_at(self, t_s: float) -> PlanarRegion:
-        ring = np.asarray(self.outline_at(t_s).exterior.coords)[:-1]
-        return PlanarRegion(np.column_stack([ring, np.full(len(ring), self.altitude_m)]))
+        outline = self.outline_at(t_s)
+        for shrink_m in (0.0, 0.005, 0.02):
+            # an overlay's near-touching edges can fail PlanarRegion's simplicity check in
+            # its own frame: a few millimetres of opening separates them
+            if shrink_m > 0.0:
+                parts = polygons_of(outline.buffer(-shrink_m, join_style="mitre"))
+                if not parts:
+                    break
+                outline = _despiked(max(parts, key=lambda p: p.area).simplify(_SIMPLIFY_M))
+            ring = np.asarray(outline.exterior.coords)[:-1]
+            try:
+                return PlanarRegion(np.column_stack([ring, np.full(len(ring), self.altitude_m)]))
+            except GeometryError:
+                continue
+        return self.base.region_at(t_s)  # last resort: the unclipped rectangle
 
     def velocity_of(self, t_s: float, pts_m: ArrayLike) -> FloatArray:
         return self.base.velocity_of(t_s, pts_m)

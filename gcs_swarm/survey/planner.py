@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from shapely.geometry import MultiPoint, Point, Polygon
+from shapely.geometry import LineString, MultiPoint, Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
 
@@ -29,6 +29,7 @@ from gcs_swarm.coverage.motion import TrapezoidProfile, WaypointPath
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.mission.domain import SurveyTask
 from gcs_swarm.survey.cells import TrackFrame, cell_lanes, decompose, polygons_of, region_of
+from gcs_swarm.survey.clipped import ClippedPath
 from gcs_swarm.survey.routing import Router
 
 FloatArray = NDArray[np.float64]
@@ -36,6 +37,9 @@ FloatArray = NDArray[np.float64]
 HEADING_STEP_DEG = 1.0  # brute-force resolution of `auto` (plus every field edge direction)
 _ROUTED_CANDIDATES = 6  # auto: fully route this many of the fewest-lane headings
 _SLIVER_M = 1e-4  # replan: uncovered strips thinner than this are float noise
+KEEP_OUT_MARGIN_M = 0.3  # F(t) keeps this far from keep-outs: vehicles lag their centroids
+CENTRE_CLEARANCE_M = 0.2  # ... and F's centre this much farther (the clip stays a straight cut)
+LANE_REACH = 1.0  # lanes run past a slanted edge by up to this x depth (see cell_lanes)
 
 
 @dataclass(frozen=True)
@@ -44,14 +48,17 @@ class SurveyPlan:
 
     ``lanes`` are (2, 2) ENU segments in flight order and direction; ``path_m`` (k, 3) the
     waypoints of F's centre (lanes joined by turns and transits) at the survey altitude;
-    ``motion`` moves ``region0`` (F(0), centred on ``path_m[0]``) along it from ``start_s``.
+    ``path_motion`` moves ``region0`` (F(0)'s rectangle, centred on ``path_m[0]``) along it
+    from ``start_s``; ``motion`` is that rectangle clipped at every instant to the allowed
+    ground (`allowed_region`): the F(t) the team flies (`motion_for` returns it).
     ``target`` is the ground region (shapely, ENU) the plan covers.
     """
 
     lanes: tuple[FloatArray, ...]
     path_m: FloatArray
     region0: PlanarRegion
-    motion: WaypointPath
+    motion: ClippedPath
+    path_motion: WaypointPath
     lane_count: int
     turn_count: int
     swath_length_m: float  # sum of lane lengths
@@ -80,15 +87,34 @@ def _keep_out(task: SurveyTask) -> BaseGeometry:
     return unary_union(zones)
 
 
+def _transit_area(task: SurveyTask, depth_m: float) -> BaseGeometry:
+    """Where F's centre may be: the field minus keep-outs (ENU); ``depth_m`` is unused."""
+    # F's centre stays over the field: lanes past a slanted edge are cut back to it (the
+    # rectangle's corners still sweep past it); growing the field here lets transits cut
+    # across notches
+    return transit_region(task)
+
+
 def transit_region(task: SurveyTask) -> BaseGeometry:
     """Where F's centre may travel between lanes: the field minus keep-out zones (ENU)."""
-    return Polygon(task.field_m).difference(_keep_out(task))
+    # F's centre keeps clear of the ground F is clipped off (allowed_region), so the clip
+    # is a straight cut that leaves F convex (see ClippedPath)
+    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
+    return Polygon(task.field_m).difference(grown)
+
+
+def allowed_region(task: SurveyTask) -> BaseGeometry:
+    """Where vehicles may fly during the survey: the field minus keep-outs grown by
+    KEEP_OUT_MARGIN_M (tracking lag), ENU. F(t) is clipped to it (`ClippedPath`)."""
+    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M, quad_segs=4)
+    return region_of(Polygon(task.field_m).difference(grown))
 
 
 def target_region(task: SurveyTask) -> BaseGeometry:
     """The ground to cover: field minus headland, exclusions and inflated obstacles (ENU)."""
     inner = Polygon(task.field_m).buffer(-task.headland_m, join_style="mitre")
-    return region_of(inner.difference(_keep_out(task)))
+    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
+    return region_of(inner.difference(grown))
 
 
 def _rectangle(centre_m: FloatArray, frame: TrackFrame, width_m: float, depth_m: float,
@@ -101,9 +127,26 @@ def _rectangle(centre_m: FloatArray, frame: TrackFrame, width_m: float, depth_m:
 
 
 def _track_lanes(target: BaseGeometry, frame: TrackFrame, width_m: float,
-                 depth_m: float) -> list[list[FloatArray]]:
-    """Per boustrophedon cell, its lanes in the track frame (sorted across-track)."""
-    return [cell_lanes(c, width_m, depth_m) for c in decompose(frame.to_track(target))]
+                 depth_m: float, reach_m: float = 0.0) -> list[list[FloatArray]]:
+    """Per boustrophedon cell, its lanes in the track frame (sorted across-track).
+
+    Lanes may run past a slanted edge by up to ``reach_m`` (see `cell_lanes`).
+    """
+    return [cell_lanes(c, width_m, depth_m, reach_m=reach_m)
+            for c in decompose(frame.to_track(target))]
+
+
+def _pull_inside(lane: FloatArray, region: BaseGeometry) -> FloatArray:
+    """The lane (2, 2) shortened to its longest piece inside ``region``, same direction."""
+    cut = LineString(lane).intersection(region)
+    pieces = [g for g in getattr(cut, "geoms", [cut]) if isinstance(g, LineString)
+              and not g.is_empty]
+    if not pieces:
+        return lane
+    piece = np.asarray(max(pieces, key=lambda g: g.length).coords)[[0, -1]]
+    if np.dot(piece[1] - piece[0], lane[1] - lane[0]) < 0:
+        piece = piece[::-1]
+    return np.asarray(piece, dtype=float)
 
 
 _Entry = tuple[int, bool, bool]  # (cell index, lanes reversed, first lane flipped)
@@ -179,8 +222,12 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
     frame = TrackFrame(heading_deg)
     width = swath_width_m(task, n_vehicles)
     depth = task.footprint_width_m / 2.0
-    cells = [[frame.to_enu_pts(lane) for lane in lanes]
-             for lanes in _track_lanes(target, frame, width, depth) if lanes]
+    # lanes run past slanted edges by up to half a footprint, but F's centre stays where the
+    # router can join them (the field grown by a quarter footprint, keep-outs left out)
+    reach = _transit_area(task, depth)
+    cells = [[_pull_inside(frame.to_enu_pts(lane), reach) for lane in lanes]
+             for lanes in _track_lanes(target, frame, width, depth, reach_m=LANE_REACH * depth)
+             if lanes]
     # every start (cell, end, direction): the shortest whole path wins; from a given point
     # the transit to the first lane counts too
     lanes: list[FloatArray] = []
@@ -203,7 +250,8 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
         lanes=tuple(lanes),
         path_m=path_m,
         region0=region0,
-        motion=motion,
+        motion=ClippedPath(motion, allowed_region(task), task.altitude_m),
+        path_motion=motion,
         lane_count=len(lanes),
         turn_count=max(len(lanes) - 1, 0),
         swath_length_m=float(sum(np.linalg.norm(lane[1] - lane[0]) for lane in lanes)),
@@ -256,7 +304,7 @@ def plan_survey(task: SurveyTask, n_vehicles: int, *,
     if n_vehicles < 1:
         raise ValueError(f"a survey needs at least one vehicle, got {n_vehicles}")
     target = target_region(task)
-    router = Router(transit_region(task))
+    router = Router(_transit_area(task, task.footprint_width_m / 2.0))
     near = None if start_near_m is None else np.asarray(start_near_m, dtype=float)
     heading = task.lane_heading_deg
     if heading is None:
@@ -301,7 +349,7 @@ def covered_by(plan: SurveyPlan, until_s: float) -> BaseGeometry:
 
 def centre_at(plan: SurveyPlan, t_s: float) -> FloatArray:
     """F(t)'s centre at time t_s, ENU metres (3,)."""
-    return np.asarray(plan.motion.region_at(t_s).vertices_m.mean(axis=0))
+    return np.asarray(plan.path_motion.region_at(t_s).vertices_m.mean(axis=0))
 
 
 def replan_remaining(plan: SurveyPlan, progress_s: float, n_remaining: int) -> SurveyPlan:
@@ -318,7 +366,7 @@ def replan_remaining(plan: SurveyPlan, progress_s: float, n_remaining: int) -> S
         _SLIVER_M, join_style="mitre")
     remaining = region_of(rest.intersection(plan.target)) if polygons_of(rest) else rest
     here = centre_at(plan, progress_s)[:2]
-    router = Router(transit_region(plan.task))
+    router = Router(_transit_area(plan.task, plan.depth_m))
     return _build(plan.task, remaining, n_remaining, plan.heading_deg, here, progress_s, here,
                   router)
 
@@ -329,7 +377,9 @@ def lane_coverage(plan: SurveyPlan) -> BaseGeometry:
 
 
 __all__ = [
+    "KEEP_OUT_MARGIN_M",
     "SurveyPlan",
+    "allowed_region",
     "best_heading_deg",
     "candidate_headings_deg",
     "centre_at",

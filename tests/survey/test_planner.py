@@ -158,8 +158,8 @@ def test_replan_after_losing_a_vehicle_keeps_coverage_complete(task, progress_s)
     new = replan_remaining(plan, progress_s, 2)
     assert new.swath_width_m == pytest.approx(plan.swath_width_m * 2 / 3)
     assert new.start_s == progress_s
-    assert new.motion.region_at(progress_s).vertices_m.mean(axis=0) == pytest.approx(
-        plan.motion.region_at(progress_s).vertices_m.mean(axis=0))
+    assert new.path_motion.region_at(progress_s).vertices_m.mean(axis=0) == pytest.approx(
+        plan.path_motion.region_at(progress_s).vertices_m.mean(axis=0))
     done = covered_by(plan, progress_s)
     assert 0.0 < done.intersection(plan.target).area < plan.target.area
     both = done.union(lane_coverage(new))
