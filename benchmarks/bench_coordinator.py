@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import gc
 import math
 import multiprocessing as mp
 import socket
@@ -165,6 +166,8 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float) -> dict[str, 
         target=_generator, args=(n, port, form, warmup_s + duration_s + 0.5, sent))
 
     async def main() -> dict[str, float]:
+        gc.collect()
+        gc.freeze()  # as run_fly does before flying
         clock.start()
         await app.open()
         gen.start()
