@@ -88,11 +88,11 @@ def _keep_out(task: SurveyTask) -> BaseGeometry:
 
 
 def _transit_area(task: SurveyTask, depth_m: float) -> BaseGeometry:
-    """Where F's centre may be: the field minus keep-outs (ENU); ``depth_m`` is unused."""
-    # F's centre stays over the field: lanes past a slanted edge are cut back to it (the
-    # rectangle's corners still sweep past it); growing the field here lets transits cut
-    # across notches
-    return transit_region(task)
+    """Where F's centre may be at a lane end: the field grown by depth / 2 (a lane run past
+    a slanted edge), minus keep-outs grown as in `transit_region` (ENU)."""
+    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
+    field = Polygon(task.field_m).buffer(depth_m / 2.0, join_style="mitre")
+    return field.difference(grown)
 
 
 def transit_region(task: SurveyTask) -> BaseGeometry:
@@ -304,7 +304,7 @@ def plan_survey(task: SurveyTask, n_vehicles: int, *,
     if n_vehicles < 1:
         raise ValueError(f"a survey needs at least one vehicle, got {n_vehicles}")
     target = target_region(task)
-    router = Router(_transit_area(task, task.footprint_width_m / 2.0))
+    router = Router(transit_region(task))
     near = None if start_near_m is None else np.asarray(start_near_m, dtype=float)
     heading = task.lane_heading_deg
     if heading is None:
@@ -366,7 +366,7 @@ def replan_remaining(plan: SurveyPlan, progress_s: float, n_remaining: int) -> S
         _SLIVER_M, join_style="mitre")
     remaining = region_of(rest.intersection(plan.target)) if polygons_of(rest) else rest
     here = centre_at(plan, progress_s)[:2]
-    router = Router(_transit_area(plan.task, plan.depth_m))
+    router = Router(transit_region(plan.task))
     return _build(plan.task, remaining, n_remaining, plan.heading_deg, here, progress_s, here,
                   router)
 

@@ -13,8 +13,9 @@ import heapq
 import numpy as np
 import shapely
 from numpy.typing import NDArray
-from shapely.geometry import LineString
+from shapely.geometry import LineString, Point
 from shapely.geometry.base import BaseGeometry
+from shapely.ops import nearest_points
 from shapely.prepared import PreparedGeometry, prep
 
 FloatArray = NDArray[np.float64]
@@ -24,6 +25,7 @@ class Router:
     """Shortest paths inside ``region`` (ENU metres) between arbitrary points."""
 
     def __init__(self, region: BaseGeometry, tol_m: float = 1e-6) -> None:
+        self._region = region
         self._inside: PreparedGeometry = prep(region.buffer(tol_m))
         verts = shapely.get_coordinates(region.boundary)
         self._verts = np.unique(np.round(verts, 9), axis=0) if len(verts) else np.zeros((0, 2))
@@ -45,6 +47,24 @@ class Router:
         """(k, 2) polyline from start to goal inside the region (both ends included)."""
         start = np.asarray(start_m, dtype=float)
         goal = np.asarray(goal_m, dtype=float)
+        if self._visible(start, goal):
+            return np.array([start, goal])
+        # an end just outside the region (a lane run past a slanted edge) joins the route at
+        # its nearest point inside
+        s_in, g_in = self._nearest_inside(start), self._nearest_inside(goal)
+        if not (np.array_equal(s_in, start) and np.array_equal(g_in, goal)):
+            inner = self._route(s_in, g_in)
+            return np.vstack([start[None], inner, goal[None]])
+        return self._route(start, goal)
+
+    def _nearest_inside(self, pt: FloatArray) -> FloatArray:
+        if self._inside.contains(Point(pt)) or self._region.is_empty:
+            return pt
+        near, _ = nearest_points(self._region, Point(pt))
+        return np.asarray(near.coords[0], dtype=float)
+
+    def _route(self, start: FloatArray, goal: FloatArray) -> FloatArray:
+        """Dijkstra on the visibility graph between two points inside the region."""
         if self._visible(start, goal):
             return np.array([start, goal])
         n = len(self._verts)
