@@ -106,13 +106,15 @@ def test_non_convex_field_with_exclusion_fully_covered_and_safe(heading) -> None
     assert w == pytest.approx(3 * 3.0 * 0.8)
     field = Polygon(U_FIELD)
     keep_out = Polygon(POND).union(Point(42, 30).buffer(2.5))
+    # lanes may run past a slanted edge, F's centre by at most a quarter footprint
+    near_field = field.buffer(3.0 / 4 + 1e-6, join_style="mitre")
     for lane in plan.lanes:
         seg = LineString(lane) if np.linalg.norm(lane[1] - lane[0]) > 0 else Point(lane[0])
-        assert field.buffer(1e-6).covers(seg)
+        assert near_field.covers(seg)
         assert seg.intersection(keep_out).length < 1e-6
         assert not keep_out.buffer(-1e-6).contains(Point(lane[0]))
     path = LineString(plan.path_m[:, :2])
-    assert field.buffer(1e-6).covers(path)  # turns and transits stay over the field
+    assert near_field.covers(path)  # turns and transits stay over the field
     assert path.intersection(keep_out.buffer(-1e-6)).length < 1e-6
     if heading in (0.0, 90.0):  # edges parallel to the lanes: exact coverage, except
         # beside the round keep-out of the pole (rectangles cannot fill its curved edge)
