@@ -275,7 +275,7 @@ def write_fly_outputs(out: Path, session: CoordinatorSession, *,
     summary = summarise(mission, motion, track, final_centroids(session),
                         completed=completed, extra=more)
     if plots:
-        write_outputs(out, mission, motion, track, summary)
+        write_outputs(out, mission, motion, track, summary, tlog_path=out / "flight.tlog")
     else:
         write_summary(out, summary)
         write_trajectory(out, track)
