@@ -33,6 +33,35 @@ JOIN_TIMEOUT_S = 60.0  # the coordinator's join_timeout_s
 
 
 @dataclass(frozen=True)
+class Replanned:
+    """F(t) of a survey re-planned on vehicle loss: ``stages[k]`` = (task time it takes
+    over, its motion); each stage is a plan from `replan_remaining` for the smaller team."""
+
+    stages: tuple[tuple[float, RegionMotion], ...]
+
+    def _at(self, t_s: float) -> RegionMotion:
+        current = self.stages[0][1]
+        for since_s, motion in self.stages:
+            if t_s >= since_s:
+                current = motion
+        return current
+
+    @property
+    def max_speed_m_s(self) -> float:
+        return max(m.max_speed_m_s for _, m in self.stages)
+
+    @property
+    def end_s(self) -> float | None:
+        return self.stages[-1][1].end_s
+
+    def region_at(self, t_s: float) -> PlanarRegion:
+        return self._at(t_s).region_at(t_s)
+
+    def velocity_of(self, t_s: float, pts_m: ArrayLike) -> FloatArray:
+        return self._at(t_s).velocity_of(t_s, pts_m)
+
+
+@dataclass(frozen=True)
 class HeldStart:
     """A motion on the simulation clock whose task clock starts at ``task_start_s``.
 
@@ -122,15 +151,25 @@ def simulate(
     """Fly the mission's team with eq. 10 until duration_s has passed on the task clock.
 
     Failures in the mission (``failures``) remove a vehicle from the partition at their task
-    time; its neighbours re-partition at the next tick (the paper's case 5). A survey first
-    joins F(0) (see the module docstring), so its log is longer than duration_s by the join.
+    time; its neighbours re-partition at the next tick (the paper's case 5); a survey is then
+    re-planned for the smaller team (`replan_remaining`: the rest of the field with a
+    narrower F(t) from where F is). A survey first joins F(0) (see the module docstring), so
+    its log is longer than duration_s by the join.
     """
     dt = 1.0 / mission.control.rate_hz
     joins = isinstance(mission.task, SurveyTask)
     task_steps = round(mission.duration_s / dt)
     max_steps = task_steps + (round(JOIN_TIMEOUT_S / dt) if joins else 0)
     n = mission.vehicles.count
-    motion = motion_for(mission.task, n_vehicles=n)
+    plan = None
+    if isinstance(mission.task, SurveyTask):
+        from gcs_swarm.survey.planner import plan_survey  # shapely planning: load on use
+
+        plan = plan_survey(mission.task, n)
+        stages: list[tuple[float, RegionMotion]] = [(0.0, plan.motion)]
+        motion: RegionMotion = plan.motion
+    else:
+        motion = motion_for(mission.task, n_vehicles=n)
     pos = np.array(mission.vehicles.initial_positions_m, dtype=float)
     alive = np.ones(n, dtype=bool)
     kills = sorted((f.at_s, f.vehicle_index) for f in mission.failures)
@@ -152,6 +191,12 @@ def simulate(
         task_t = 0.0 if start_k is None else (k - start_k) * dt
         while kills and start_k is not None and kills[0][0] <= task_t + 1e-9:
             alive[kills.pop(0)[1]] = False
+            if plan is not None and alive.any():  # section 6.2: F(t) for the smaller team
+                from gcs_swarm.survey.planner import replan_remaining
+
+                plan = replan_remaining(plan, task_t, int(alive.sum()))
+                stages.append((task_t, plan.motion))
+                motion = Replanned(tuple(stages))
         live = np.flatnonzero(alive)
         region = motion.region_at(task_t)
         regions.append(region)

@@ -39,7 +39,7 @@ _ROUTED_CANDIDATES = 6  # auto: fully route this many of the fewest-lane heading
 _SLIVER_M = 1e-4  # replan: uncovered strips thinner than this are float noise
 KEEP_OUT_MARGIN_M = 0.3  # F(t) keeps this far from keep-outs: vehicles lag their centroids
 CENTRE_CLEARANCE_M = 0.2  # ... and F's centre this much farther (the clip stays a straight cut)
-LANE_REACH = 1.0  # lanes run past a slanted edge by up to this x depth (see cell_lanes)
+LANE_REACH = 3.0  # lanes run on past a slanted edge by up to this x depth (cell_lanes)
 
 
 @dataclass(frozen=True)
@@ -88,10 +88,11 @@ def _keep_out(task: SurveyTask) -> BaseGeometry:
 
 
 def _transit_area(task: SurveyTask, depth_m: float) -> BaseGeometry:
-    """Where F's centre may be at a lane end: the field grown by depth / 2 (a lane run past
-    a slanted edge), minus keep-outs grown as in `transit_region` (ENU)."""
+    """Where F's centre may be at a lane end: the field grown by 2 x depth = a footprint (a
+    lane run past a slanted edge; F itself is clipped to the field), minus keep-outs grown
+    as in `transit_region` (ENU)."""
     grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
-    field = Polygon(task.field_m).buffer(depth_m / 2.0, join_style="mitre")
+    field = Polygon(task.field_m).buffer(2.0 * depth_m, join_style="mitre")
     return field.difference(grown)
 
 

@@ -106,8 +106,9 @@ def test_non_convex_field_with_exclusion_fully_covered_and_safe(heading) -> None
     assert w == pytest.approx(3 * 3.0 * 0.8)
     field = Polygon(U_FIELD)
     keep_out = Polygon(POND).union(Point(42, 30).buffer(2.5))
-    # lanes may run past a slanted edge, F's centre by at most a quarter footprint
-    near_field = field.buffer(3.0 / 4 + 1e-6, join_style="mitre")
+    # lanes may run past a slanted edge, F's centre by at most a footprint (F is clipped to
+    # the field, so the vehicles stay over it)
+    near_field = field.buffer(3.0 + 1e-6, join_style="mitre")
     for lane in plan.lanes:
         seg = LineString(lane) if np.linalg.norm(lane[1] - lane[0]) > 0 else Point(lane[0])
         assert near_field.covers(seg)
