@@ -3,7 +3,8 @@
 Bytes in, frames out; no sockets and no clocks (the signing packer takes ``now_unix_s`` once).
 The parser frames packets itself (header first), checks the CRC, and fully decodes only the
 message ids its consumer asked for; the rest are counted and kept raw (for the tlog), which is
-what makes parsing 100+ vehicles' telemetry cheap.
+what makes parsing 100+ vehicles' telemetry cheap. The packer frames the setpoint messages
+(`FAST_LAYOUTS`) itself when unsigned, which makes sending 100+ vehicles' setpoints cheap.
 """
 
 from __future__ import annotations
@@ -314,11 +315,75 @@ def _next_magic(buf: bytes, start: int) -> int:
     return a if b < 0 else min(a, b)
 
 
+class FastLayout:
+    """The MAVLink 2 wire layout of one fixed-layout message type, packed without pymavlink.
+
+    ``payload(msg)`` is pymavlink's own payload (wire order: fields sorted by type size, then
+    arrays flattened, as ``cls.orders`` says), built by one precompiled ``struct.Struct`` call
+    from a generated attribute reader. ``frame`` adds MAVLink 2's trailing-zero truncation,
+    the unsigned header and the CRC; the bytes equal ``msg.pack(mav)``'s for an unsigned
+    sender (tests/mavlink/test_codec.py compares them).
+    """
+
+    __slots__ = ("cls", "crc_extra", "msg_id", "payload", "struct")
+
+    def __init__(self, cls: type[MAVLinkMessage]) -> None:
+        if not 0 <= cls.id <= 0xFFFFFF:
+            raise ValueError(f"bad message id {cls.id}")
+        self.cls = cls
+        self.msg_id: int = cls.id
+        self.crc_extra = bytes((cls.crc_extra,))
+        self.struct: struct.Struct = cls.unpacker
+        # cls.orders[k]: wire position of declared field k; lengths/array_lengths: wire order
+        by_wire = sorted(range(len(cls.orders)), key=cls.orders.__getitem__)
+        reads: list[str] = []
+        for w, k in enumerate(by_wire):
+            name, n = cls.fieldnames[k], cls.array_lengths[w]
+            if not name.isidentifier():
+                raise ValueError(f"field name {name!r} of {cls.msgname} is not an identifier")
+            if n == 0:
+                reads.append(f"m.{name}")
+            elif cls.fieldtypes[k] == "char":
+                reads.append(f"m.{name}")  # char[n] packs as one "ns" bytes value
+            else:
+                reads.extend(f"m.{name}[{k}]" for k in range(n))
+        source = f"def payload(m):\n    return _pack({', '.join(reads)})\n"
+        namespace: dict[str, object] = {"_pack": cls.unpacker.pack}
+        exec(source, namespace)  # trusted: generated from the dialect's field names only
+        payload = namespace["payload"]
+        assert callable(payload)
+        self.payload: Callable[[MAVLinkMessage], bytes] = payload
+
+    def frame(self, payload: bytes, seq: int, sys_id: int, comp_id: int) -> bytes:
+        """One unsigned MAVLink 2 packet around a full-length payload (truncated here)."""
+        # MAVLink 2 drops trailing zero bytes but keeps at least one (as pymavlink does)
+        body = payload.rstrip(b"\x00") or payload[:1]
+        mid = self.msg_id
+        header = _H2.pack(_MAGIC_V2, len(body), 0, 0, seq, sys_id, comp_id, mid & 0xFFFF, mid >> 16)
+        packet = header + body
+        crc = _crc16_update(packet[1:] + self.crc_extra, 0xFFFF)  # one call: cheaper here
+        return packet + _CRC_LE.pack(crc)
+
+
+_CRC_LE = struct.Struct("<H")
+
+#: message types `Packer.pack` encodes itself when unsigned (the coordinator's setpoints)
+FAST_LAYOUTS: dict[type[MAVLinkMessage], FastLayout] = {
+    cls: FastLayout(cls)
+    for cls in (
+        mavlink2.MAVLink_set_position_target_local_ned_message,
+        mavlink2.MAVLink_set_attitude_target_message,
+    )
+}
+
+
 class Packer:
     """Packs messages as one MAVLink 2 (system id, component id) with its sequence numbers.
 
     With a ``signing_key`` every packet is signed (``link_id``; timestamps start at
-    ``now_unix_s`` and increase by one per packet, as pymavlink's signer does).
+    ``now_unix_s`` and increase by one per packet, as pymavlink's signer does). Unsigned,
+    the types in `FAST_LAYOUTS` are framed here (same bytes, a fraction of pymavlink's cost);
+    then ``msg`` is not updated with its header and buffer as pymavlink's ``pack`` does.
     """
 
     def __init__(
@@ -341,6 +406,7 @@ class Packer:
             signing.link_id = link_id
             signing.sign_outgoing = True
             signing.timestamp = signing_timestamp(time.time() if now_unix_s is None else now_unix_s)
+        self._signed = signing_key is not None
         self.packets = 0
 
     @property
@@ -351,7 +417,11 @@ class Packer:
     def pack(self, msg: MAVLinkMessage) -> bytes:
         """Encode msg as the next packet of this sender (MAVLink 2, signed if configured)."""
         mav = self._mav
-        raw = msg.pack(mav)
+        layout = None if self._signed else FAST_LAYOUTS.get(type(msg))
+        if layout is not None:
+            raw = layout.frame(layout.payload(msg), mav.seq, self.sys_id, self.comp_id)
+        else:
+            raw = msg.pack(mav)
         mav.seq = (mav.seq + 1) & 0xFF
         self.packets += 1
         return raw

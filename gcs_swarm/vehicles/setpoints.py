@@ -127,7 +127,7 @@ def encode_setpoint(
             0.0,
             0.0,
             0.0,
-            float(np.clip(sp.thrust, 0.0, 1.0)),
+            min(max(float(sp.thrust), 0.0), 1.0),  # not np.clip: ~10x its cost on a scalar
         )
     yaw = 0.0 if sp.yaw_rad is None else sp.yaw_rad
     if isinstance(sp, VelocityNedYaw):

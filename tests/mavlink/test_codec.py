@@ -2,9 +2,20 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
+import numpy as np
 import pytest
 
-from gcs_swarm.mavlink import FAST_CRC, FrameParser, Packer, mavlink2
+from gcs_swarm.mavlink import (
+    FAST_CRC,
+    FrameParser,
+    Packer,
+    SignatureVerifier,
+    SigningKey,
+    mavlink2,
+)
+from gcs_swarm.mavlink.codec import FAST_LAYOUTS
 
 
 def _messages(mav: mavlink2.MAVLink) -> list[mavlink2.MAVLink_message]:
@@ -110,3 +121,119 @@ def test_mavlink1_frames_are_decoded() -> None:
 def test_packer_rejects_bad_ids(bad: tuple[int, int]) -> None:
     with pytest.raises(ValueError):
         Packer(*bad)
+
+
+# --- fast packer (SET_POSITION_TARGET_LOCAL_NED / SET_ATTITUDE_TARGET) ---------------------
+
+_SPECIAL_F32 = [0.0, -0.0, float("nan"), float("inf"), float("-inf"), 1.0, -1e-30, 3.4e38]
+
+
+def _rand_float(rng: np.random.Generator) -> float:
+    """Mostly zeros and specials (so trailing fields truncate), else a random float."""
+    r = rng.random()
+    if r < 0.4:
+        return 0.0
+    if r < 0.6:
+        return _SPECIAL_F32[int(rng.integers(len(_SPECIAL_F32)))]
+    return float(rng.normal(0.0, 10.0 ** float(rng.integers(-3, 4))))
+
+
+def _rand_int(rng: np.random.Generator, hi: int) -> int:
+    """0 (truncated when last on the wire), the maximum, or uniform in 0..hi."""
+    r = rng.random()
+    return 0 if r < 0.3 else hi if r < 0.4 else int(rng.integers(0, hi + 1))
+
+
+def _position_target(rng: np.random.Generator, mask: int) -> mavlink2.MAVLink_message:
+    return mavlink2.MAVLink_set_position_target_local_ned_message(
+        _rand_int(rng, 0xFFFFFFFF), _rand_int(rng, 255), _rand_int(rng, 255),
+        _rand_int(rng, 255), mask, *(_rand_float(rng) for _ in range(11)))
+
+
+def _attitude_target(rng: np.random.Generator, mask: int) -> mavlink2.MAVLink_message:
+    return mavlink2.MAVLink_set_attitude_target_message(
+        _rand_int(rng, 0xFFFFFFFF), _rand_int(rng, 255), _rand_int(rng, 255), mask,
+        [_rand_float(rng) for _ in range(4)], *(_rand_float(rng) for _ in range(4)))
+
+
+def _reference_bytes(msg: mavlink2.MAVLink_message, seq: int, sys_id: int,
+                     comp_id: int) -> bytes:
+    ref = mavlink2.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
+    ref.seq = seq
+    return bytes(msg.pack(ref))
+
+
+def test_fast_layouts_cover_the_setpoint_messages() -> None:
+    assert set(FAST_LAYOUTS) == {mavlink2.MAVLink_set_position_target_local_ned_message,
+                                 mavlink2.MAVLink_set_attitude_target_message}
+
+
+@pytest.mark.parametrize("kind", ["position", "attitude"])
+def test_fast_packer_bytes_equal_pymavlink_for_random_fields_and_every_type_mask(
+        kind: str) -> None:
+    rng = np.random.default_rng(84 if kind == "position" else 82)
+    make, n_masks = ((_position_target, 1 << 16) if kind == "position"
+                     else (_attitude_target, 1 << 8))
+    packer = Packer(245, 190)
+    lengths = set()
+    for i in range(n_masks):
+        msg = make(rng, i)
+        seq = packer.mav.seq
+        raw = packer.pack(msg)
+        assert raw == _reference_bytes(msg, seq, 245, 190), (i, vars(msg))
+        lengths.add(raw[1])
+    assert packer.packets == n_masks
+    assert min(lengths) < FAST_LAYOUTS[type(msg)].struct.size  # truncation was exercised
+
+
+@pytest.mark.parametrize("make", [_position_target, _attitude_target])
+def test_fast_packer_all_zero_payload_keeps_one_byte(
+        make: Callable[[np.random.Generator, int], mavlink2.MAVLink_message]) -> None:
+    msg = make(np.random.default_rng(0), 0)
+    for name in msg.get_fieldnames():
+        value = getattr(msg, name)
+        zero = [0.0] * len(value) if isinstance(value, list) else type(value)(0)
+        setattr(msg, name, zero)
+    raw = Packer(1, 1).pack(msg)
+    assert raw[1] == 1 and raw == _reference_bytes(msg, 0, 1, 1)
+
+
+def test_fast_packets_interleave_sequence_numbers_and_decode_with_pymavlink() -> None:
+    rng = np.random.default_rng(7)
+    packer = Packer(245, 190)
+    hb = mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)
+    msgs = []
+    for k in range(600):  # past two wraps of the 8-bit sequence
+        r = k % 3
+        msgs.append(hb if r == 0 else _position_target(rng, 0x0DC0) if r == 1
+                    else _attitude_target(rng, 0x07))
+    raws = [packer.pack(m) for m in msgs]
+    assert [raw[4] for raw in raws] == [k & 0xFF for k in range(600)]
+    assert packer.packets == 600 and packer.mav.seq == 600 & 0xFF
+    reference = mavlink2.MAVLink(None)
+    reference.robust_parsing = False
+    decoded = reference.parse_buffer(b"".join(raws))
+    assert decoded is not None and len(decoded) == 600
+    for k, (msg, got) in enumerate(zip(msgs, decoded, strict=True)):
+        assert got.get_type() == msg.get_type() and got.get_seq() == k & 0xFF
+        assert got.get_srcSystem() == 245 and got.get_srcComponent() == 190
+        for name in msg.get_fieldnames():
+            want, have = getattr(msg, name), getattr(got, name)
+            want_f32 = np.array(want, dtype=np.float32) if isinstance(want, float | list) else want
+            np.testing.assert_array_equal(have, want_f32, err_msg=name)
+    parser = FrameParser()
+    frames = parser.feed(b"".join(raws))
+    assert [f.seq for f in frames] == [k & 0xFF for k in range(600)]
+    assert parser.stats.crc_errors == 0 and parser.stats.junk_bytes == 0
+
+
+def test_signing_packer_falls_back_to_pymavlink_and_signs_setpoints() -> None:
+    key = SigningKey(b"\x05" * 32)
+    packer = Packer(245, 190, signing_key=key, now_unix_s=1.8e9)
+    msg = _position_target(np.random.default_rng(1), 0x0DC0)
+    raw = packer.pack(msg)
+    assert raw[2] == 0x01  # MAVLink 2 incompat flag: signed
+    frames = FrameParser(
+        verifier=SignatureVerifier(key, now_unix_s=lambda: 1.8e9)).feed(raw)
+    assert len(frames) == 1 and frames[0].signed and frames[0].msg is not None
+    assert frames[0].msg.type_mask == 0x0DC0
