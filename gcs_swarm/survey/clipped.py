@@ -2,11 +2,14 @@
 
 The lane rectangle of `WaypointPath` is as wide as the team; at a slanted field edge, beside
 an exclusion zone or an inflated obstacle it reaches over ground no vehicle may fly over.
-`ClippedPath` intersects it, at every instant, with the allowed region (the field minus the
-keep-out zones grown by a tracking margin), so every Voronoi cell, and hence every centroid
-a vehicle is driven to, lies over allowed ground. The rectangle still moves as planned, so
-lanes can run past a slanted edge (the rectangle's corner sweeps beyond the field) while the
-vehicles are pressed against the edge and their footprints reach it.
+`ClippedPath` clips it at every instant: each keep-out (exclusion or inflated obstacle,
+grown by a tracking margin) is cut off along the straight line tangent to it nearest F's
+centre, so F stays convex, every Voronoi cell is convex and every centroid a vehicle is
+driven to lies over allowed ground (a notched F has C-shaped cells whose centroids can fall
+into the notch); the field's own outline is then intersected exactly (a notch of the field
+may leave a centroid a little outside it, never over a keep-out). The rectangle still moves
+as planned, so lanes can run past a slanted edge (its corner sweeps beyond the field) while
+the vehicles are pressed against the edge and their footprints reach it.
 
 Positions are mission-frame ENU metres at the survey altitude.
 """
@@ -109,6 +112,7 @@ class ClippedPath:
     base: WaypointPath
     allowed: BaseGeometry
     altitude_m: float
+    keep_out: BaseGeometry | None = None  # the keep-out part of what `allowed` leaves out
     _prepared: BaseGeometry = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -135,7 +139,14 @@ class ClippedPath:
         centre = np.asarray(rect.centroid.coords[0])
         keep = rect
         notched: list[Polygon] = []
-        for bad in polygons_of(rect.difference(self.allowed)):
+        if self.keep_out is not None:  # keep-outs cut straight; the field's outline notches
+            keep = keep.intersection(self.allowed.union(self.keep_out))
+            if keep.is_empty or not polygons_of(keep):
+                return rect
+            keep = max(polygons_of(keep), key=lambda p: p.area)
+        bad_ground = rect.difference(self.allowed) if self.keep_out is None else \
+            rect.intersection(self.keep_out)
+        for bad in polygons_of(bad_ground):
             cut = _half_plane_beyond(bad, centre, rect)
             if cut is None:
                 notched.append(bad)

@@ -5,11 +5,14 @@ F(t) is a horizontal rectangle at the survey altitude, ``swath_width_m`` = n x f
 footprint apart) and ``depth_m`` = footprint / 2 along them, translated by a `WaypointPath`
 along the lanes at g0 with bounded acceleration, stopping at every corner.
 
-Why depth = footprint / 2: lanes end half a depth (footprint / 4) inside the field, so F(t)
-never leaves the field along-track while every camera (reaching footprint / 2 ahead of its
-vehicle) still overlaps the field's edge by footprint / 4, a margin for tracking lag. The
-ground swept by F(t) is inside what the cameras see (cells are w/n x depth, the footprint is
-at least that), so the planner's coverage arguments are made with F(t) alone.
+Why depth = footprint / 2: lanes end half a depth (footprint / 4) inside the field, so
+every camera (reaching footprint / 2 ahead of its vehicle) still overlaps the field's edge
+by footprint / 4, a margin for tracking lag. Where the edge is slanted to the lanes, a lane
+runs on until F has swept its whole strip (F's centre up to a footprint past the edge), and
+the F(t) flown (`SurveyPlan.motion`, a `ClippedPath`) is clipped to the field minus the
+keep-outs, so no vehicle leaves the allowed ground. The ground swept by F(t) is inside what
+the cameras see (cells are w/n x depth, the footprint is at least that), so the planner's
+coverage arguments are made with F(t) alone.
 
 All positions are mission-frame ENU metres; headings are compass degrees (0 = lanes running
 north, 90 = east), taken modulo 180.
@@ -251,7 +254,8 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
         lanes=tuple(lanes),
         path_m=path_m,
         region0=region0,
-        motion=ClippedPath(motion, allowed_region(task), task.altitude_m),
+        motion=ClippedPath(motion, allowed_region(task), task.altitude_m,
+                           keep_out=_keep_out(task).buffer(KEEP_OUT_MARGIN_M, quad_segs=4)),
         path_motion=motion,
         lane_count=len(lanes),
         turn_count=max(len(lanes) - 1, 0),
