@@ -71,8 +71,9 @@ def mission_fence(mission: Mission, motion: RegionMotion, margin_m: float = FENC
     pts = [motion.region_at(float(t)).vertices_m for t in times]
     pts.append(np.asarray(mission.vehicles.initial_positions_m, dtype=float))
     field = getattr(mission.task, "field_m", None)
-    if field is not None:
-        pts.append(np.asarray(field, dtype=float))
+    if field is not None:  # a ground outline: (k, 3) for a path task, (k, 2) x, y for a survey
+        field = np.asarray(field, dtype=float)
+        pts.append(field if field.shape[1] == 3 else np.column_stack([field, np.zeros(len(field))]))
     allpts = np.vstack(pts)
     return BoxFence(allpts.min(axis=0) - margin_m, allpts.max(axis=0) + margin_m)
 

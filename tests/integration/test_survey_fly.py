@@ -22,8 +22,6 @@ MISSION = Path(__file__).parents[2] / "missions/examples/rectangular-plot.yaml"
 SPEED = 8.0
 
 
-@pytest.mark.xfail(strict=True, reason="coordinator/loop.py mission_fence stacks the survey's "
-                   "(k, 2) field outline with (k, 3) points: fly exits before take-off")
 def test_fly_rectangular_plot_covers_the_field(tmp_path) -> None:
     mission = load_mission(MISSION)
     task = mission.task
