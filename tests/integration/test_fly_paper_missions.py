@@ -1,7 +1,6 @@
 """The paper's flown missions with `fly` on the built-in simulator (sped up): the section 8.3
-crop field (the whole field in the velocity form; the position and attitude forms fly a
-shortened field in test_fly_setpoint_forms.py, to keep the suite's wall time), and case 5's
-failures."""
+crop field in each setpoint form (velocity, position, attitude; test_fly_setpoint_forms.py
+adds the tlog rate checks of each form on a shortened field), and case 5's failures."""
 
 from __future__ import annotations
 
@@ -30,7 +29,7 @@ def _swarm_velocity(data: np.ndarray, t0: float, t1: float) -> np.ndarray:
     return data[sel][:, 5:7].mean(axis=0)
 
 
-@pytest.mark.parametrize("form", ["velocity"])
+@pytest.mark.parametrize("form", ["velocity", "position", "attitude"])
 def test_crop_field_is_covered_with_the_papers_turns(tmp_path, form) -> None:
     text = (MISSIONS / "sitl-crop-field.yaml").read_text()
     mission_path = tmp_path / "crop.yaml"
@@ -62,14 +61,17 @@ def test_crop_field_is_covered_with_the_papers_turns(tmp_path, form) -> None:
     for a, b in zip(turns[0::2], turns[1::2], strict=True):  # the steps to the next strip
         vx, vy = _swarm_velocity(data, a + 3, b - 1)
         assert vx > 0.5 and abs(vy) < 0.3, (a, vx, vy)
-    # each strip's end: the swarm's northward speed changes sign within 3 s of the turn
+    # each strip's end: the swarm's northward speed changes sign within 3 s of the turn; the
+    # attitude form (section 8's tracking law through PX4's attitude loop) sways a little more
+    # across the strip step (measured up to 0.31 m/s) than the velocity and position forms
+    still = 0.4 if form == "attitude" else 0.3
     t = np.unique(data[:, 0])
     vy_t = np.array([data[data[:, 0] == ti, 6].mean() for ti in t])
     for corner, sign in ((turns[0], 1), (turns[2], -1), (turns[4], 1)):
         before = (t > corner - 10) & (t < corner - 5)
         after = (t > corner + 5) & (t < corner + 8)
-        assert (np.sign(vy_t[before]) == sign).all() and (np.abs(vy_t[after]) < 0.3).all()
-        stop_t = t[(t > corner - 10) & (np.abs(vy_t) < 0.3)][0]
+        assert (np.sign(vy_t[before]) == sign).all() and (np.abs(vy_t[after]) < still).all()
+        stop_t = t[(t > corner - 10) & (np.abs(vy_t) < still)][0]
         assert abs(stop_t - corner) < 3.0, (corner, stop_t)
 
     assert summary["min_separation_flight_m"] >= D_C
