@@ -6,6 +6,8 @@ gains are the diagonals of the paper's diagonal gain matrices, shape (3,).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
@@ -35,22 +37,22 @@ def bounded_law_max_speed(gain_diag: ArrayLike) -> float:
     return float(np.linalg.norm(np.asarray(gain_diag, dtype=float)))
 
 
-def repulsion(
+def pair_push(
     pos_m: ArrayLike,
     gain_diag: ArrayLike,
-    gamma: float,
     distance_m: float,
-    comm_range_m: float = np.inf,
+    magnitude: Callable[[FloatArray], FloatArray],
+    reach_m: float = np.inf,
 ) -> FloatArray:
-    """The pairwise term of eq. 37, summed over neighbours j in N_i (eq. 2).
+    """sum_j K_ij magnitude(|p_i - p_j|) (p_i - p_j) / |p_i - p_j| over pairs closer than d_c.
 
-    sum_j K_ij tanh(gamma max(0, d_c^2 - |p_i - p_j|^2)) (p_i - p_j) / |p_i - p_j|.
-    Only pairs closer than d_c contribute (the max() vanishes beyond), so a k-d tree query
-    keeps this O(N log N). Coincident vehicles get no push from each other (no direction).
+    The shared shape of the repulsion terms of eq. 37 and eq. 45 (both vanish beyond d_c), so
+    a k-d tree query keeps it O(N log N). Coincident vehicles get no push (no direction).
+    ``reach_m`` further limits the pairs (the communication range r_c of eq. 2).
     """
-    pos = np.asarray(pos_m, dtype=float)
+    pos = np.asarray(pos_m, dtype=float).reshape(-1, 3)
     out = np.zeros_like(pos)
-    reach = min(distance_m, comm_range_m)
+    reach = min(distance_m, reach_m)
     if len(pos) < 2 or reach <= 0.0:
         return out
     pairs = cKDTree(pos).query_pairs(reach, output_type="ndarray")
@@ -61,11 +63,30 @@ def repulsion(
     dist = np.linalg.norm(diff, axis=1)
     ok = dist > 0.0
     i, j, diff, dist = i[ok], j[ok], diff[ok], dist[ok]
-    mag = np.tanh(gamma * np.maximum(0.0, distance_m**2 - dist**2))
-    push = (mag / dist)[:, None] * diff * np.asarray(gain_diag, dtype=float)
+    push = (magnitude(dist) / dist)[:, None] * diff * np.asarray(gain_diag, dtype=float)
     np.add.at(out, i, push)
     np.add.at(out, j, -push)
     return out
+
+
+def repulsion(
+    pos_m: ArrayLike,
+    gain_diag: ArrayLike,
+    gamma: float,
+    distance_m: float,
+    comm_range_m: float = np.inf,
+) -> FloatArray:
+    """The pairwise term of eq. 37, summed over neighbours j in N_i (eq. 2).
+
+    sum_j K_ij tanh(gamma max(0, d_c^2 - |p_i - p_j|^2)) (p_i - p_j) / |p_i - p_j|.
+    """
+    return pair_push(
+        pos_m,
+        gain_diag,
+        distance_m,
+        lambda d: np.tanh(gamma * np.maximum(0.0, distance_m**2 - d**2)),
+        comm_range_m,
+    )
 
 
 def repulsive_law(

@@ -33,7 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial import cKDTree
+
+from gcs_swarm.coverage.control import pair_push
 
 FloatArray = NDArray[np.float64]
 GRAVITY_M_S2 = 9.80665
@@ -77,22 +78,7 @@ def reference_velocity(law: TrackingLaw, pos_err_m: ArrayLike, target_vel_m_s: A
 def repulsion_accel(pos_m: ArrayLike, lij_diag: ArrayLike, distance_m: float) -> FloatArray:
     """Eq. 45's pair term: sum_j Lij max(0, d_c^2 - |p_i - p_j|^2) (p_i - p_j)/|p_i - p_j|,
     (N, 3) m/s^2 (only pairs closer than d_c contribute; coincident pairs have no direction)."""
-    pos = np.asarray(pos_m, dtype=float).reshape(-1, 3)
-    out = np.zeros_like(pos)
-    if len(pos) < 2 or distance_m <= 0:
-        return out
-    pairs = cKDTree(pos).query_pairs(distance_m, output_type="ndarray")
-    if len(pairs) == 0:
-        return out
-    i, j = pairs[:, 0], pairs[:, 1]
-    diff = pos[i] - pos[j]
-    d = np.linalg.norm(diff, axis=1)
-    ok = d > 0
-    push = (np.maximum(0.0, distance_m**2 - d**2)[ok] / d[ok])[:, None] * diff[ok]
-    push = push * np.asarray(lij_diag, dtype=float)
-    np.add.at(out, i[ok], push)
-    np.add.at(out, j[ok], -push)
-    return out
+    return pair_push(pos_m, lij_diag, distance_m, lambda d: np.maximum(0.0, distance_m**2 - d**2))
 
 
 def tracking_accel(
