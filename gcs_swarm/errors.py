@@ -9,6 +9,13 @@ class GeometryError(ValueError):
     """Invalid geometric input: a non-planar, repeated-vertex or self-intersecting region."""
 
 
+def located(file: str, line: int | None, key_path: str, message: str) -> str:
+    """``file:line: key.path: message`` (the line and key are left out when unknown)."""
+    where = f"{file}:{line}" if line is not None else file
+    key = f" {key_path}:" if key_path else ""
+    return f"{where}:{key} {message}"
+
+
 @dataclass
 class MissionError(ValueError):
     """A mission file problem, located by file, line and dotted key path.
@@ -22,9 +29,7 @@ class MissionError(ValueError):
     message: str
 
     def __str__(self) -> str:
-        where = f"{self.file}:{self.line}" if self.line is not None else self.file
-        key = f" {self.key_path}:" if self.key_path else ""
-        return f"{where}:{key} {self.message}"
+        return located(self.file, self.line, self.key_path, self.message)
 
 
 class UsageError(ValueError):

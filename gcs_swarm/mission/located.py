@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from gcs_swarm.errors import MissionError
+from gcs_swarm.errors import MissionError, located
 from gcs_swarm.mission.yaml_lines import KeyPath, LineMap, dotted
 
 
@@ -26,9 +26,7 @@ class MissionWarning:
     message: str
 
     def __str__(self) -> str:
-        where = f"{self.file}:{self.line}" if self.line is not None else self.file
-        key = f" {self.key_path}:" if self.key_path else ""
-        return f"{where}:{key} {self.message}"
+        return located(self.file, self.line, self.key_path, self.message)
 
 
 @dataclass(frozen=True)
