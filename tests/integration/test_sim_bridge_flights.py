@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import random
 import socket
 import time
 from collections.abc import Callable, Coroutine
@@ -14,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from test_fly_helpers import free_port_bases
 
 from gcs_swarm.mavlink import Frame, FrameParser, Packer, SigningKey
 from sim_bridge.endpoint import PortPlan
@@ -34,22 +34,8 @@ def _run(coro: Coroutine[Any, Any, None], timeout_s: float = 90.0) -> None:
 def _free_plan(count: int) -> PortPlan:
     """Ports like PX4's layout but at a free offset, so parallel runs on the machine don't
     collide (the port rule itself is tested in tests/sim_bridge/endpoint)."""
-    rng = random.Random()
-    for _ in range(200):
-        base = rng.randrange(20000, 60000, 100)
-        socks = []
-        try:
-            for port in [*range(base, base + count), *range(base + 50, base + 60)]:
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", port))
-            return PortPlan(api_port_base=base, remote_port_base=base + 50)
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free ports")
+    api, remote = free_port_bases(count)
+    return PortPlan(api_port_base=api, remote_port_base=remote)
 
 
 class RawClient:
