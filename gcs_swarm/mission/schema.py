@@ -87,18 +87,21 @@ class RandomPositionsDoc(StrictModel):
     random_box: RandomBoxDoc
 
 
-def _positions_form(value: object) -> str | None:
-    if isinstance(value, list):
-        return "list"
-    if isinstance(value, dict):
-        return "random"
-    return None
+def _list_or_mapping(mapping_tag: str) -> Callable[[object], str | None]:
+    """A discriminator telling a YAML list ("list") from a mapping (``mapping_tag``)."""
+
+    def form(value: object) -> str | None:
+        if isinstance(value, list):
+            return "list"
+        return mapping_tag if isinstance(value, dict) else None
+
+    return form
 
 
 InitialPositions = Annotated[
     Annotated[list[Vec3], Tag("list")] | Annotated[RandomPositionsDoc, Tag("random")],
     Discriminator(
-        _positions_form,
+        _list_or_mapping("random"),
         custom_error_type="positions_form",
         custom_error_message=(
             "expected a list of [x, y, z] positions or {random_box: {min: [x, y, z], "
@@ -201,18 +204,10 @@ class BoundaryDoc(StrictModel):
     role: str | None = None
 
 
-def _boundary_form(value: object) -> str | None:
-    if isinstance(value, list):
-        return "list"
-    if isinstance(value, dict):
-        return "mapping"
-    return None
-
-
 Boundary = Annotated[
     Annotated[list[GroundPoint], Tag("list")] | Annotated[BoundaryDoc, Tag("mapping")],
     Discriminator(
-        _boundary_form,
+        _list_or_mapping("mapping"),
         custom_error_type="boundary_form",
         custom_error_message=(
             "expected a list of [lat, lon] (or [x, y]) vertices, {polygon: [...]} or "
