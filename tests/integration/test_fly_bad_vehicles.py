@@ -100,14 +100,20 @@ def _fakes(refuse_arm_id: int | None = None, no_position_id: int | None = None
     return out
 
 
-def test_vehicle_refusing_to_arm_aborts_and_disarms_the_others(tmp_path, capsys) -> None:
+def _fly_against_fakes(tmp_path: Path, **fake_kw: int) -> tuple[list, int]:
+    """Fly a 3-vehicle barrier against fake PX4s on one real UDP port; bounded wall time."""
     mission = write_mission(tmp_path, BARRIER3.format(duration=5))
     port = free_port_bases(1)[1]
-    fakes = _fakes(refuse_arm_id=2)
+    fakes = _fakes(**fake_kw)
     t0 = time.monotonic()
     with FakeFleetOverUdp(fakes, port):
         code = run_fly(_args(mission, tmp_path / "out", [f"udpin://127.0.0.1:{port}"]))
     assert time.monotonic() - t0 < WALL_LIMIT_S
+    return fakes, code
+
+
+def test_vehicle_refusing_to_arm_aborts_and_disarms_the_others(tmp_path, capsys) -> None:
+    fakes, code = _fly_against_fakes(tmp_path, refuse_arm_id=2)
     assert code == 1
     err = capsys.readouterr().err
     assert "arm: 2 vehicles left, quorum 3" in err and "Traceback" not in err
@@ -120,13 +126,7 @@ def test_vehicle_refusing_to_arm_aborts_and_disarms_the_others(tmp_path, capsys)
 
 
 def test_vehicle_without_a_position_is_named_after_the_connect_timeout(tmp_path, capsys) -> None:
-    mission = write_mission(tmp_path, BARRIER3.format(duration=5))
-    port = free_port_bases(1)[1]
-    fakes = _fakes(no_position_id=3)
-    t0 = time.monotonic()
-    with FakeFleetOverUdp(fakes, port):
-        code = run_fly(_args(mission, tmp_path / "out", [f"udpin://127.0.0.1:{port}"]))
-    assert time.monotonic() - t0 < WALL_LIMIT_S
+    fakes, code = _fly_against_fakes(tmp_path, no_position_id=3)
     assert code == 1
     err = capsys.readouterr().err
     assert ("only 2 of 3 vehicles ready within 3 s (quorum 3): heard [1, 2, 3], "

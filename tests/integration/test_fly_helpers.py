@@ -161,3 +161,22 @@ class Listener:
 
 def read_summary(out: Path) -> dict[str, Any]:
     return json.loads((out / "summary.json").read_text())
+
+
+def footprint_coverage(xy_m: Any, width_m: float, height_m: float, half_m: float = 2.0,
+                       cell_m: float = 0.25) -> float:
+    """Fraction of the field [0, width] x [0, height] within half_m (Chebyshev: a north-up
+    square camera footprint) of some logged position xy_m (K, 2): an independent brute-force
+    check of what trajectory.csv covered."""
+    import numpy as np
+
+    xs, ys = np.meshgrid(np.arange(cell_m / 2, width_m, cell_m),
+                         np.arange(cell_m / 2, height_m, cell_m))
+    grid = np.column_stack([xs.ravel(), ys.ravel()])
+    pts = np.asarray(xy_m, dtype=float)
+    covered = np.zeros(len(grid), dtype=bool)
+    for chunk in np.array_split(pts, max(1, len(pts) // 2000)):
+        d = np.abs(grid[:, None, :] - chunk[None, :, :]).max(axis=2)
+        covered |= (d <= half_m).any(axis=1)
+    return float(covered.mean())
+

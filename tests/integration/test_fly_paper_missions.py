@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_fly_helpers import fly_args, free_port_bases, read_summary
+from test_fly_helpers import fly_args, footprint_coverage, free_port_bases, read_summary
 
 from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.fly import run_fly
@@ -42,13 +42,7 @@ def test_crop_field_is_covered_with_the_papers_turns(tmp_path, form) -> None:
 
     # coverage of the field from trajectory.csv: 4 m square footprints, 0.25 m grid
     data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    xs, ys = np.meshgrid(np.arange(0.125, 32, 0.25), np.arange(0.125, 40, 0.25))
-    grid = np.column_stack([xs.ravel(), ys.ravel()])
-    covered = np.zeros(len(grid), dtype=bool)
-    for chunk in np.array_split(data[:, 2:4], max(1, len(data) // 2000)):
-        d = np.abs(grid[:, None, :] - chunk[None, :, :]).max(axis=2)
-        covered |= (d <= 2.0).any(axis=1)
-    assert covered.mean() >= 0.99
+    assert footprint_coverage(data[:, 2:4], 32, 40) >= 0.99
     assert summary["coverage_fraction"] >= 0.99
 
     # the turns: north along the first strip, east at the first corner pair, south, ...

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pymavlink import mavutil
-from test_fly_helpers import fly_args, free_port_bases, read_summary
+from test_fly_helpers import fly_args, footprint_coverage, free_port_bases, read_summary
 
 from gcs_swarm.fly import run_fly
 
@@ -54,13 +54,7 @@ def test_short_crop_field_is_covered_in_each_form(tmp_path, form, message, min_r
     assert summary["setpoint_form"] == form
 
     data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    xs, ys = np.meshgrid(np.arange(0.125, 16, 0.25), np.arange(0.125, 20, 0.25))
-    grid = np.column_stack([xs.ravel(), ys.ravel()])
-    covered = np.zeros(len(grid), dtype=bool)
-    for chunk in np.array_split(data[:, 2:4], max(1, len(data) // 2000)):
-        d = np.abs(grid[:, None, :] - chunk[None, :, :]).max(axis=2)
-        covered |= (d <= 2.0).any(axis=1)
-    assert covered.mean() >= 0.99
+    assert footprint_coverage(data[:, 2:4], 16, 20) >= 0.99
     # along the first strip the swarm moves north at g0 = 1 m/s, at the 2 m survey height
     strip = (data[:, 0] > 5) & (data[:, 0] < 17)
     assert data[strip, 6].mean() == pytest.approx(1.0, abs=0.15)
