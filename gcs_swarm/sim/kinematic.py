@@ -33,35 +33,6 @@ JOIN_TIMEOUT_S = 60.0  # the coordinator's join_timeout_s
 
 
 @dataclass(frozen=True)
-class Replanned:
-    """F(t) of a survey re-planned on vehicle loss: ``stages[k]`` = (task time it takes
-    over, its motion); each stage is a plan from `replan_remaining` for the smaller team."""
-
-    stages: tuple[tuple[float, RegionMotion], ...]
-
-    def _at(self, t_s: float) -> RegionMotion:
-        current = self.stages[0][1]
-        for since_s, motion in self.stages:
-            if t_s >= since_s:
-                current = motion
-        return current
-
-    @property
-    def max_speed_m_s(self) -> float:
-        return max(m.max_speed_m_s for _, m in self.stages)
-
-    @property
-    def end_s(self) -> float | None:
-        return self.stages[-1][1].end_s
-
-    def region_at(self, t_s: float) -> PlanarRegion:
-        return self._at(t_s).region_at(t_s)
-
-    def velocity_of(self, t_s: float, pts_m: ArrayLike) -> FloatArray:
-        return self._at(t_s).velocity_of(t_s, pts_m)
-
-
-@dataclass(frozen=True)
 class HeldStart:
     """A motion on the simulation clock whose task clock starts at ``task_start_s``.
 
@@ -161,13 +132,15 @@ def simulate(
     task_steps = round(mission.duration_s / dt)
     max_steps = task_steps + (round(JOIN_TIMEOUT_S / dt) if joins else 0)
     n = mission.vehicles.count
-    plan = None
+    replanner = None
+    motion: RegionMotion
     if isinstance(mission.task, SurveyTask):
-        from gcs_swarm.survey.planner import plan_survey  # shapely planning: load on use
+        # shapely planning: load on use
+        from gcs_swarm.survey.planner import plan_survey
+        from gcs_swarm.survey.replanner import SurveyReplanner
 
-        plan = plan_survey(mission.task, n)
-        stages: list[tuple[float, RegionMotion]] = [(0.0, plan.motion)]
-        motion: RegionMotion = plan.motion
+        replanner = SurveyReplanner(plan_survey(mission.task, n))  # re-plans in the same tick
+        motion = replanner.motion
     else:
         motion = motion_for(mission.task, n_vehicles=n)
     pos = np.array(mission.vehicles.initial_positions_m, dtype=float)
@@ -191,12 +164,8 @@ def simulate(
         task_t = 0.0 if start_k is None else (k - start_k) * dt
         while kills and start_k is not None and kills[0][0] <= task_t + 1e-9:
             alive[kills.pop(0)[1]] = False
-            if plan is not None and alive.any():  # section 6.2: F(t) for the smaller team
-                from gcs_swarm.survey.planner import replan_remaining
-
-                plan = replan_remaining(plan, task_t, int(alive.sum()))
-                stages.append((task_t, plan.motion))
-                motion = Replanned(tuple(stages))
+            if replanner is not None:  # section 6.2: F(t) for the smaller team
+                replanner.update(task_t, int(alive.sum()))
         live = np.flatnonzero(alive)
         region = motion.region_at(task_t)
         regions.append(region)
