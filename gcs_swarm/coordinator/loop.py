@@ -10,6 +10,7 @@ neighbours' cells grow at once (the paper's case 5); passing it again re-integra
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from concurrent.futures import Executor
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,8 +20,9 @@ from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
-from gcs_swarm.mission.domain import Mission, SetpointForm
+from gcs_swarm.mission.domain import Mission, SetpointForm, SurveyTask
 from gcs_swarm.sim.kinematic import control_input
+from gcs_swarm.survey.replanner import SurveyReplanner
 
 from .safety import BoxFence, SafetyLayer, SafetyReport
 
@@ -79,7 +81,11 @@ def mission_fence(mission: Mission, motion: RegionMotion, margin_m: float = FENC
 
 
 class ControlLoop:
-    """Runs the coverage control of one mission, one tick at a time."""
+    """Runs the coverage control of one mission, one tick at a time.
+
+    A survey's F(t) is re-planned whenever the number of vehicles in the partition changes
+    (`SurveyReplanner`; on ``replan_executor``, by default a worker process, F held meanwhile).
+    """
 
     def __init__(
         self,
@@ -89,10 +95,21 @@ class ControlLoop:
         safety: SafetyLayer | None = None,
         partition: PartitionFn = _fast_partition,
         form: SetpointForm | None = None,
+        replan_executor: Executor | None = None,
     ) -> None:
         self.mission = mission
+        self.replanner: SurveyReplanner | None = None
+        if motion is None and isinstance(mission.task, SurveyTask):
+            from gcs_swarm.survey.planner import plan_survey  # shapely planning: load on use
+            from gcs_swarm.survey.replanner import worker_process
+
+            plan = plan_survey(mission.task, mission.vehicles.count)
+            self.replanner = SurveyReplanner(
+                plan, replan_executor if replan_executor is not None else worker_process())
+            motion = self.replanner.motion
         self.motion = motion if motion is not None else motion_for(
             mission.task, n_vehicles=mission.vehicles.count)
+        self._notes: list[tuple[str, str]] = []
         d_c = mission.control.repulsion_distance_m
         self.safety = safety if safety is not None else SafetyLayer(
             max_speed_m_s=mission.vehicles.max_speed_m_s,
@@ -103,6 +120,37 @@ class ControlLoop:
         self.form: SetpointForm = form if form is not None else mission.control.setpoint
         self._partition = partition
 
+    @property
+    def task_end_s(self) -> float | None:
+        """Task time at which F(t) stops for good (None: never, or a re-plan is pending)."""
+        return self.motion.end_s
+
+    def take_notes(self) -> list[tuple[str, str]]:
+        """(level, text) of what the loop did that the operator should see since last asked
+        (survey re-plans)."""
+        notes, self._notes = self._notes, []
+        return notes
+
+    def close(self) -> None:
+        """Release the re-planning worker, if any."""
+        if self.replanner is not None:
+            self.replanner.close()
+
+    def _follow_team(self, t_s: float, n_members: int) -> None:
+        """A survey's F(t) for the team of this tick (section 6.2)."""
+        assert self.replanner is not None
+        was_replanning = self.replanner.replanning
+        errors = len(self.replanner.errors)
+        plan = self.replanner.update(t_s, n_members)
+        if self.replanner.replanning and not was_replanning:
+            self._notes.append(("warning", f"team of {n_members}: holding F(t) at task "
+                                f"{t_s:.1f} s while the rest of the survey is re-planned"))
+        if plan is not None:
+            self._notes.append(("info", f"survey re-planned for {plan.n_vehicles} vehicles: "
+                                f"{len(plan.lanes)} lanes, {plan.path_length_m:.0f} m, "
+                                f"ends at task {self.motion.end_s or 0.0:.0f} s"))
+        self._notes.extend(("error", e) for e in self.replanner.errors[errors:])
+
     def tick(self, t_s: float, pos_m_by_id: Mapping[int, FloatArray]) -> TickCommand:
         """Commands for the given vehicles at task time ``t_s`` (F(t) = region_at(t_s))."""
         ids = tuple(sorted(pos_m_by_id))
@@ -112,6 +160,8 @@ class ControlLoop:
             return TickCommand(t_s, ids, empty, empty, empty, None,
                                SafetyReport(none, none, none))
         pos = np.array([pos_m_by_id[i] for i in ids], dtype=float).reshape(-1, 3)
+        if self.replanner is not None:
+            self._follow_team(t_s, len(ids))
         region = self.motion.region_at(t_s)
         part = self._partition(region, pos)
         centroid = np.asarray(part.centroid_world_m, dtype=float)

@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED
-from gcs_swarm.mission.domain import Mission, Origin
+from gcs_swarm.mission.domain import Mission, Origin, SurveyTask
 from gcs_swarm.vehicles.autopilots.base import FlightMode
 from gcs_swarm.vehicles.commands import Command
 from gcs_swarm.vehicles.fleet import Fleet
@@ -78,6 +79,9 @@ class PhaseConfig:
     #: which climbs and flies home). None: leave the vehicle's setting alone.
     offboard_loss_action: int | None = 5
     end_timeout_s: float = 120.0
+    #: a survey's RUN ends this long (task s) after F(t) has stopped at its path's end, so
+    #: that the vehicles, which lag F a little, see the last lane's end
+    survey_settle_s: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -113,7 +117,10 @@ class MissionPhases:
     """Drives a fleet through a mission; call ``step(now_s)`` every tick."""
 
     def __init__(self, mission: Mission, fleet: Fleet, config: PhaseConfig | None = None,
-                 *, start_s: float = 0.0) -> None:
+                 *, start_s: float = 0.0,
+                 task_end_s: Callable[[], float | None] | None = None) -> None:
+        """``task_end_s``: when F(t) stops for good, task time (None: not known yet, e.g.
+        while a survey is re-planned). A survey's RUN ends then (see `_step_run`)."""
         self.mission = mission
         self.fleet = fleet
         self.config = config or PhaseConfig()
@@ -128,6 +135,11 @@ class MissionPhases:
         self._aborting = False
         self._cvt_error_m = math.inf
         self._last_s = start_s
+        self._task_end_s = task_end_s
+        self._planned_end_s: float | None = None  # F(t)'s end when RUN started
+        #: when RUN gives up, task time: the mission's duration, moved later by as much as
+        #: re-plans moved F(t)'s end
+        self.deadline_s = mission.duration_s
         n = mission.vehicles.count
         self.quorum = n if self.config.quorum is None else min(self.config.quorum, n)
         self._log(start_s, "info", f"waiting for {n} vehicles (quorum {self.quorum})")
@@ -427,8 +439,27 @@ class MissionPhases:
         self._check_health(now_s)
         if self.finished:
             return
-        if self.task_time_s(now_s) >= self.mission.duration_s:
+        t_s = self.task_time_s(now_s)
+        if isinstance(self.mission.task, SurveyTask) and self._task_end_s is not None:
+            self._step_survey(now_s, t_s, self._task_end_s())
+        elif t_s >= self.mission.duration_s:
             self.completed = True
+            self._enter(now_s, Phase.END)
+
+    def _step_survey(self, now_s: float, t_s: float, end_s: float | None) -> None:
+        """A survey is done when F(t) has flown its (re-)planned path; a re-plan that makes
+        the path longer moves the deadline (``duration``) by as much."""
+        if end_s is not None:
+            if self._planned_end_s is None:
+                self._planned_end_s = end_s
+            self.deadline_s = self.mission.duration_s + max(0.0, end_s - self._planned_end_s)
+            if t_s >= end_s + self.config.survey_settle_s:
+                self.completed = True
+                self._enter(now_s, Phase.END)
+                return
+        if t_s >= self.deadline_s:
+            self._log(now_s, "warning", f"survey not finished by task {self.deadline_s:.0f} s "
+                      "(duration, moved by re-plans)")
             self._enter(now_s, Phase.END)
 
     def _step_end(self, now_s: float) -> None:

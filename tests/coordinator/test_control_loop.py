@@ -108,3 +108,31 @@ def test_attitude_form_tracks_the_centroid_with_fs_velocity_as_feed_forward() ->
     assert cmd.target_m is not None
     np.testing.assert_allclose(cmd.target_m, cmd.centroid_m)
     assert cmd.vel_m_s == pytest.approx(np.array([[0.0, 1.0, 0.0]] * 2), abs=1e-6)
+
+
+def test_survey_loses_a_vehicle_and_f_narrows_for_the_two_left() -> None:
+    from pathlib import Path
+
+    from gcs_swarm.mission.loader import load_mission
+    from gcs_swarm.survey.replanner import InlineExecutor
+
+    mission = load_mission(Path(__file__).parents[2] / "missions/examples/rectangular-plot.yaml")
+    loop = ControlLoop(mission, replan_executor=InlineExecutor())
+    assert loop.replanner is not None
+    pos = {i + 1: np.array(p, dtype=float) for i, p in enumerate(
+        loop.motion.region_at(0.0).vertices_m[:3].mean(axis=0) + np.array(
+            [[-4.0, 0, 0], [0, 0, 0], [4.0, 0, 0]]))}
+    end_3 = loop.task_end_s
+    _fly(loop, pos, 0.0, 30.0)
+    assert not loop.take_notes()
+    width_3 = loop.replanner.plan.swath_width_m
+    del pos[2]
+    cmd = loop.tick(30.0, pos)
+    assert cmd.sys_ids == (1, 3)
+    notes = loop.take_notes()
+    assert [lvl for lvl, _ in notes] == ["info"] and "re-planned for 2 vehicles" in notes[0][1]
+    assert loop.replanner.plan.swath_width_m == pytest.approx(width_3 * 2 / 3)
+    assert loop.task_end_s > end_3  # the narrower team needs longer
+    # the survivors spread over the narrower F: one cell each, on the plane of F
+    cmd, min_sep, _ = _fly(loop, pos, 30.0, 45.0)
+    assert min_sep > 0.5 and cmd.cvt_error_m() < 1.0
