@@ -178,6 +178,16 @@ class MissionPhases:
                 ids.append(plan.sys_id)  # lets it return to OFFBOARD (re-integration)
         return sorted(set(ids))
 
+    @property
+    def task_length_s(self) -> float:
+        """How long the task is expected to take, task s: a survey's (re-)planned path plus
+        the settle, at most the deadline; else the mission's duration."""
+        if isinstance(self.mission.task, SurveyTask) and self._task_end_s is not None:
+            end = self._task_end_s()
+            if end is not None:
+                return min(end + self.config.survey_settle_s, self.deadline_s)
+        return self.deadline_s
+
     def task_time_s(self, now_s: float) -> float:
         """F(t)'s time: 0 until RUN starts, then seconds since."""
         return 0.0 if self.run_start_s is None else max(0.0, now_s - self.run_start_s)

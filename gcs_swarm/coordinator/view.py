@@ -73,14 +73,13 @@ class FlyView:
         """The whole display for the current state."""
         s, now = self.session, self.now_s()
         ph = s.phases
-        frac = 0.0
+        frac, length_s = 0.0, ph.task_length_s
         if ph.phase is Phase.RUN or ph.completed:
-            frac = min(1.0, ph.task_time_s(now) / s.mission.duration_s) if not ph.completed \
-                else 1.0
+            frac = min(1.0, ph.task_time_s(now) / length_s) if not ph.completed else 1.0
         head = Text.assemble((f"{s.mission.name}  ", "bold"), ("phase ", ""),
                              (ph.phase.value.upper(), "bold cyan"),
                              f"   mission time {now:7.1f} s   task {ph.task_time_s(now):6.1f}"
-                             f" / {s.mission.duration_s:g} s")
+                             f" / {length_s:.0f} s")
         bar = ProgressBar(total=1.0, completed=frac, width=60)
         return Group(head, bar, self._table(now), self._log())
 

@@ -9,25 +9,12 @@ obstacle's inflated outline. The same with one vehicle killed mid-survey (re-pla
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
-import shapely
-from scipy import ndimage
-
-from gcs_swarm.coverage.coverage import covered_mask
-from gcs_swarm.mission.domain import SurveyTask
-from gcs_swarm.mission.loader import load_mission
-from gcs_swarm.output.files import read_trajectory
-from gcs_swarm.output.metrics import survey_coverage_fraction
-from gcs_swarm.survey.planner import plan_survey
-
-EXAMPLES = Path(__file__).parents[2] / "missions" / "examples"
-GRID_M = 0.1
+from survey_checks import EXAMPLES, check_survey_flight, with_failure
 
 
 def run_simulate(mission: Path, out: Path) -> dict:
@@ -36,67 +23,6 @@ def run_simulate(mission: Path, out: Path) -> dict:
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     return json.loads((out / "summary.json").read_text())
-
-
-def with_failure(name: str, tmp_path: Path, vehicle: int, kill_at_s: float) -> Path:
-    """A copy of an example mission (and its field files) with one vehicle killed."""
-    shutil.copytree(EXAMPLES / "fields", tmp_path / "fields")
-    text = (EXAMPLES / f"{name}.yaml").read_text()
-    assert "\nfailures:" not in text
-    text = text.replace("\nend_action:", f"\nfailures:\n  - {{vehicle: {vehicle}, kill_at: "
-                                          f"{kill_at_s}}}\nend_action:")
-    # the narrower team needs longer for the rest: give the copy time to finish
-    text = text.replace("\nduration: 600\n", "\nduration: 900\n")
-    path = tmp_path / f"{name}-loss.yaml"
-    path.write_text(text)
-    return path
-
-
-def widest_gap_m(task: SurveyTask, sensor_pos_m: np.ndarray) -> float:
-    """Width (m) of the widest uncovered patch of the field minus exclusions: the diameter
-    of the largest disc of uncovered 0.1 m grid points (0 when everything is seen)."""
-    ground = shapely.Polygon(task.field_m)
-    for zone in task.exclusions_m:
-        ground = ground.difference(shapely.Polygon(zone))
-    x0, y0, x1, y1 = ground.bounds
-    xs, ys = np.meshgrid(np.arange(x0, x1, GRID_M), np.arange(y0, y1, GRID_M))
-    inside = shapely.contains_xy(ground, xs, ys)
-    pts = np.column_stack([xs[inside], ys[inside]])
-    seen = covered_mask(pts, sensor_pos_m[:, :2], task.footprint_width_m / 2, p=np.inf)
-    gap = np.zeros_like(inside)
-    gap[inside] = ~seen
-    if not gap.any():
-        return 0.0
-    return float(2.0 * ndimage.distance_transform_edt(gap).max() * GRID_M)
-
-
-def keep_out_of(task: SurveyTask) -> shapely.Geometry:
-    zones = [shapely.Polygon(z) for z in task.exclusions_m]
-    for obs in task.obstacles:
-        outline = np.asarray(obs.outline_m, dtype=float)
-        shape = shapely.Point(outline[0]) if len(outline) < 3 else shapely.Polygon(outline)
-        zones.append(shape.buffer(obs.inflate_m))
-    return shapely.union_all(zones)
-
-
-def check_survey_flight(mission_path: Path, out: Path, summary: dict) -> dict:
-    mission = load_mission(mission_path)
-    task = mission.task
-    assert isinstance(task, SurveyTask)
-    t, vehicle, pos, _ = read_trajectory(out / "trajectory.csv")
-    coverage = survey_coverage_fraction(task, pos)
-    assert coverage >= 0.995
-    assert summary["coverage_fraction"] == pytest.approx(coverage, abs=1e-6)
-    # after the join (F(0) reached: the vehicles are inside F(0)'s outline, at altitude),
-    # no sample over a keep-out
-    f0 = shapely.Polygon(plan_survey(task, mission.vehicles.count).region0.vertices_m[:, :2])
-    joined_at = min(t[(vehicle == v) & shapely.contains_xy(f0.buffer(0.5), pos[:, 0],
-                                                           pos[:, 1])].min()
-                    for v in np.unique(vehicle))
-    after = t >= joined_at
-    over = shapely.contains_xy(keep_out_of(task), pos[after, 0], pos[after, 1])
-    assert not over.any(), pos[after][over][:5]
-    return {"coverage": coverage, "gap_m": widest_gap_m(task, pos)}
 
 
 @pytest.mark.parametrize("name", ["rectangular-plot", "irregular-field"])
