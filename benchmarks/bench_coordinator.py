@@ -146,8 +146,44 @@ def _generator(n: int, port: int, form: str, duration_s: float, sent: Any) -> No
         s.close()
 
 
-def run_one(n: int, form: str, duration_s: float, warmup_s: float) -> dict[str, float]:
-    """One benchmark run; returns the table row's numbers."""
+class _Profiler:
+    """cProfile (FILE.prof, pstats) or pyinstrument (FILE.txt/.html) over the measured window,
+    inside the coordinator's own process (socket callbacks included: one thread)."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
+        self._prof: Any = None
+
+    def start(self) -> None:
+        if self.path is None:
+            return
+        if self.path.suffix in (".txt", ".html"):
+            from pyinstrument import Profiler  # optional: pip install pyinstrument
+
+            self._prof = Profiler(interval=0.0005, async_mode="disabled")
+        else:
+            import cProfile
+
+            self._prof = cProfile.Profile()
+        self._prof.start() if hasattr(self._prof, "start") else self._prof.enable()
+
+    def stop(self) -> None:
+        prof, path = self._prof, self.path
+        if prof is None or path is None:
+            return
+        self._prof = None
+        if path.suffix in (".txt", ".html"):
+            prof.stop()
+            path.write_text(prof.output_html() if path.suffix == ".html"
+                            else prof.output_text(unicode=False, color=False))
+        else:
+            prof.disable()
+            prof.dump_stats(str(path))
+
+
+def run_one(n: int, form: str, duration_s: float, warmup_s: float,
+            profile: Path | None = None) -> dict[str, float]:
+    """One benchmark run; returns the table row's numbers. ``profile``: see `_Profiler`."""
     import tempfile
 
     tmp = Path(tempfile.mkdtemp())
@@ -164,6 +200,7 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float) -> dict[str, 
     sent = ctx.Value("q", 0)
     gen = ctx.Process(
         target=_generator, args=(n, port, form, warmup_s + duration_s + 0.5, sent))
+    profiler = _Profiler(profile)
 
     async def main() -> dict[str, float]:
         gc.collect()
@@ -194,11 +231,12 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float) -> dict[str, 
             wall = time.monotonic()
             if cpu0 is None and wall >= start_wall:
                 cpu0, sp0 = time.process_time(), session.stats.setpoints
+                profiler.start()
             if wall >= end_wall:
+                profiler.stop()
                 break
             t0 = time.perf_counter()
-            for sid, msg in session.tick(clock.now_s()):
-                app._send(sid, msg)
+            app.send_all(session.tick(clock.now_s()))
             dt = time.perf_counter() - t0
             if cpu0 is not None:
                 ticks.append(dt)
@@ -239,6 +277,10 @@ def main() -> None:
     ap.add_argument("--duration-s", type=float, default=10.0)
     ap.add_argument("--warmup-s", type=float, default=2.0)
     ap.add_argument("--form", choices=["velocity", "position", "attitude"], default="velocity")
+    ap.add_argument("--profile", type=Path, metavar="FILE",
+                    help="profile the coordinator over each window: FILE.prof (cProfile "
+                    "pstats) or FILE.txt/.html (pyinstrument); the vehicle count is added "
+                    "to the name, e.g. prof-100.prof")
     args = ap.parse_args()
     print(f"coordinator tick at 50 Hz, {args.form} form, {args.duration_s:g} s window, real "
           "loopback UDP from a generator process\n")
@@ -246,7 +288,9 @@ def main() -> None:
           "| setpoints/vehicle/s | telemetry sent | received | lost |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for n in args.counts:
-        r = run_one(n, args.form, args.duration_s, args.warmup_s)
+        prof = (None if args.profile is None
+                else args.profile.with_name(f"{args.profile.stem}-{n}{args.profile.suffix}"))
+        r = run_one(n, args.form, args.duration_s, args.warmup_s, prof)
         print(f"| {n} | {r['cpu_pct']:.1f} | {r['p50_ms']:.2f} | {r['p99_ms']:.2f} | "
               f"{r['max_ms']:.2f} | {r['ticks_hz']:.1f} | {r['sp_hz']:.1f} | {r['sent']:.0f} | "
               f"{r['rx']:.0f} | {r['sent'] - r['rx']:.0f} |", flush=True)

@@ -153,6 +153,23 @@ class FlyApp:
         if link is not None:
             link.send(self.packer.pack(msg), sys_id)
 
+    def send_all(self, out: list[tuple[int, mavlink2.MAVLink_message]]) -> None:
+        """Pack and send a tick's (target system id, message)s, each on the link its
+        vehicle's heartbeat came in on (unrouted ones are dropped, as by ``_send``): one
+        `Packer.pack_many` and one `Link.send_many` per link instead of a call chain per
+        message."""
+        route = self.route
+        routed = [(link, sid, msg) for sid, msg in out if (link := route.get(sid)) is not None]
+        if not routed:
+            return
+        raws = self.packer.pack_many([msg for _, _, msg in routed])
+        first = routed[0][0]
+        if all(link is first for link, _, _ in routed):
+            first.send_many(raws, [sid for _, sid, _ in routed])
+            return
+        for (link, sid, _), raw in zip(routed, raws, strict=True):
+            link.send(raw, sid)
+
     def _request_streams(self, now_s: float) -> None:
         """SET_MESSAGE_INTERVAL for the streams the coordinator uses, once per vehicle.
 
@@ -228,8 +245,7 @@ class FlyApp:
             if stop.is_set():
                 self.session.stop(now, "operator stop")
             self._request_streams(now)
-            for sid, msg in self.session.tick(now):
-                self._send(sid, msg)
+            self.send_all(self.session.tick(now))
             next_wall += period_s
             wall = time.monotonic()
             if next_wall < wall - period_s:  # overloaded: skip missed ticks

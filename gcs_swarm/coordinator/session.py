@@ -8,9 +8,11 @@ and owns the clock.
 
 from __future__ import annotations
 
+import operator
 import struct
-from collections.abc import Hashable
+from collections.abc import Hashable, Iterator, Sequence
 from dataclasses import dataclass, field
+from typing import overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,6 +21,7 @@ from scipy.spatial import cKDTree
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 from gcs_swarm.mission.domain import Mission
 from gcs_swarm.vehicles.fleet import Fleet, Outgoing
+from gcs_swarm.vehicles.frames import VehicleFrame
 from gcs_swarm.vehicles.setpoints import (
     attitude_setpoints,
     encode_ned_batch,
@@ -50,6 +53,61 @@ class LogRow:
     vel_m_s: FloatArray
 
 
+_Block = tuple[float, tuple[int, ...], FloatArray, FloatArray]
+
+
+class TickRows(Sequence[LogRow]):
+    """The trajectory log, read as `LogRow`s in tick order; stored as one block per control
+    tick (task time, system ids, (N, 3) positions and velocities, read-only), so logging a
+    tick of N vehicles costs two arrays instead of N rows of objects."""
+
+    def __init__(self) -> None:
+        self._blocks: list[_Block] = []
+        self._len = 0
+
+    def add_tick(self, t_s: float, sys_ids: tuple[int, ...], pos_m: FloatArray,
+                 vel_m_s: FloatArray) -> None:
+        """Log one tick: row k of ``pos_m`` / ``vel_m_s`` (copied) is ``sys_ids[k]``'s."""
+        pos, vel = np.array(pos_m, dtype=float), np.array(vel_m_s, dtype=float)
+        if pos.shape != (len(sys_ids), 3) or vel.shape != pos.shape:
+            raise ValueError(f"{len(sys_ids)} ids with positions {pos.shape}, "
+                             f"velocities {vel.shape}")
+        pos.setflags(write=False)
+        vel.setflags(write=False)
+        self._blocks.append((t_s, tuple(sys_ids), pos, vel))
+        self._len += len(sys_ids)
+
+    def append(self, row: LogRow) -> None:
+        """Log a single row."""
+        self.add_tick(row.t_s, (row.sys_id,), np.reshape(row.pos_m, (1, 3)),
+                      np.reshape(row.vel_m_s, (1, 3)))
+
+    def __len__(self) -> int:
+        return self._len
+
+    def __iter__(self) -> Iterator[LogRow]:
+        for t_s, ids, pos, vel in self._blocks:
+            for k, sid in enumerate(ids):
+                yield LogRow(t_s, sid, pos[k], vel[k])
+
+    @overload
+    def __getitem__(self, index: int) -> LogRow: ...
+    @overload
+    def __getitem__(self, index: slice) -> list[LogRow]: ...
+
+    def __getitem__(self, index: int | slice) -> LogRow | list[LogRow]:
+        if isinstance(index, slice):
+            return list(self)[index]
+        k = index + self._len if index < 0 else index
+        if not 0 <= k < self._len:
+            raise IndexError(index)
+        for t_s, ids, pos, vel in self._blocks:
+            if k < len(ids):
+                return LogRow(t_s, ids[k], pos[k], vel[k])
+            k -= len(ids)
+        raise IndexError(index)  # unreachable: k < len
+
+
 @dataclass
 class SessionStats:
     """Counters the app reports."""
@@ -59,7 +117,7 @@ class SessionStats:
     last_command: TickCommand | None = None
     #: smallest distance between two partition members over JOIN and RUN, m (telemetry)
     min_separation_m: float = float("inf")
-    rows: list[LogRow] = field(default_factory=list)
+    rows: TickRows = field(default_factory=TickRows)
 
 
 class CoordinatorSession:
@@ -88,6 +146,7 @@ class CoordinatorSession:
                         if self.loop.form == "attitude" else None)
         self._partition_s: float | None = None
         self._partition_ids: tuple[int, ...] = ()
+        self._stack: tuple[list[int], list[VehicleFrame], FloatArray, FloatArray] | None = None
 
     @property
     def tick_rate_hz(self) -> float:
@@ -149,80 +208,122 @@ class CoordinatorSession:
     def _stream(self, now_s: float, stream: list[int]) -> None:
         phases, fleet = self.phases, self.fleet
         t_task = phases.task_time_s(now_s)
+        fleet.refresh_positions()  # every new position to the mission frame, in one batch
         members = phases.partition_ids()
-        commands: dict[int, tuple[FloatArray, FloatArray | None]] = {}
+        cmd: TickCommand | None = None
         if self.tracker is not None:
             if not members:
                 self.tracker.set_targets(t_task, (), np.empty((0, 3)))
             elif not self._partition_due(now_s, members):
                 members = []  # the attitude loop runs on the latest centroids in between
         if members:
-            pos = {i: fleet.vehicles[i].pos_enu_m for i in members}
-            cmd = self.loop.tick(t_task, {i: p for i, p in pos.items() if p is not None})
+            vehicles = fleet.vehicles
+            pos: dict[int, FloatArray] = {}
+            for sid in members:
+                p = vehicles[sid].pos_enu_m
+                if p is not None:
+                    pos[sid] = p
+            cmd = self.loop.tick(t_task, pos)
             self.stats.last_command = cmd
             if len(cmd.sys_ids) >= 2:
-                d, _ = cKDTree(cmd.pos_m).query(cmd.pos_m, k=2)
-                self.stats.min_separation_m = min(self.stats.min_separation_m,
-                                                  float(d[:, 1].min()))
+                self._note_separation(cmd.pos_m)
             phases.note_cvt_error(cmd.cvt_error_m())
             if self.tracker is not None:
                 self.tracker.set_targets(t_task, cmd.sys_ids, cmd.centroid_m)
-            for row, sid in enumerate(cmd.sys_ids):
-                target = None if cmd.target_m is None else cmd.target_m[row]
-                commands[sid] = (cmd.vel_m_s[row], target)
-                self._hold_m.pop(sid, None)
+            if self._hold_m:
+                for sid in cmd.sys_ids:
+                    self._hold_m.pop(sid, None)
             if phases.phase is Phase.RUN:
-                for row, sid in enumerate(cmd.sys_ids):
-                    vel = fleet.vehicles[sid].vel_enu_m_s
-                    self.stats.rows.append(LogRow(
-                        t_task, sid, cmd.pos_m[row].copy(),
-                        np.zeros(3) if vel is None else vel))
+                vel = [vehicles[sid].vel_enu_m_s for sid in cmd.sys_ids]
+                self.stats.rows.add_tick(
+                    t_task, cmd.sys_ids, cmd.pos_m,
+                    np.array([_ZERO3 if u is None else u for u in vel]).reshape(-1, 3))
         boot_ms = int(now_s * 1000.0)
         if self.tracker is not None:
             stream = self._stream_attitude(t_task, stream, boot_ms)
-        self._send_trajectory_setpoints(stream, commands, boot_ms)
+            cmd = None  # the attitude form's partition members got attitude setpoints
+        self._send_trajectory_setpoints(stream, cmd, boot_ms)
 
-    def _send_trajectory_setpoints(
-        self, stream: list[int], commands: dict[int, tuple[FloatArray, FloatArray | None]],
-        boot_ms: int,
-    ) -> None:
-        """Velocity / position(+velocity) setpoints for ``stream``: the tick's command, or a
-        hold-in-place for vehicles outside the partition; all frames converted in one batch."""
-        fleet = self.fleet
+    def _note_separation(self, pos_m: FloatArray) -> None:
+        """Fold this tick's smallest pairwise distance into ``stats.min_separation_m``: once
+        a minimum is known only pairs closer than it can change it, and the k-d tree finds
+        those (usually none) faster than every vehicle's nearest neighbour."""
+        stats = self.stats
+        tree = cKDTree(pos_m)
+        if np.isfinite(stats.min_separation_m):
+            pairs = tree.query_pairs(stats.min_separation_m, output_type="ndarray")
+            if len(pairs):
+                d = np.linalg.norm(pos_m[pairs[:, 0]] - pos_m[pairs[:, 1]], axis=1)
+                stats.min_separation_m = min(stats.min_separation_m, float(d.min()))
+            return
+        d, _ = tree.query(pos_m, k=2)
+        stats.min_separation_m = float(d[:, 1].min())
+
+    def _send_trajectory_setpoints(self, stream: list[int], cmd: TickCommand | None,
+                                   boot_ms: int) -> None:
+        """Velocity / position(+velocity) setpoints for ``stream``: ``cmd``'s row for its
+        vehicles, a hold-in-place for the others (outside the partition, or every vehicle
+        when ``cmd`` is None); all frames converted in one batch."""
+        vehicles = self.fleet.vehicles
+        row_of = {} if cmd is None else {sid: k for k, sid in enumerate(cmd.sys_ids)}
         ids: list[int] = []
-        rots, origins, vels, targets = [], [], [], []
-        nan3 = np.full(3, np.nan)
+        frames: list[VehicleFrame] = []
+        rows: list[int] = []  # cmd row, or -1: hold
+        holds: list[FloatArray] = []
         for sid in stream:
-            v = fleet.vehicles[sid]
-            if v.frame is None:
+            v = vehicles[sid]
+            frame = v.frame
+            if frame is None:
                 continue
-            if sid in commands and self.tracker is None:
-                vel, target = commands[sid]
-            else:
+            row = row_of.get(sid, -1)
+            if row < 0:
                 # hold where it is: keeps the offboard signal alive without moving it
                 hold = self._hold_m.get(sid)
-                if hold is None and v.pos_enu_m is not None:
-                    hold = self._hold_m[sid] = v.pos_enu_m
                 if hold is None:
-                    continue
-                vel, target = _ZERO3, hold
+                    hold = v.pos_enu_m
+                    if hold is None:
+                        continue
+                    self._hold_m[sid] = hold
+                holds.append(hold)
             ids.append(sid)
-            rots.append(v.frame.rot_enu_from_ned)
-            origins.append(v.frame.origin_enu_m)
-            vels.append(vel)
-            targets.append(nan3 if target is None else target)
+            frames.append(frame)
+            rows.append(row)
         if not ids:
             return
-        rot = np.array(rots)  # (N, 3, 3) ENU <- NED; NED = (ENU) @ R row-wise
-        vel_ned = np.einsum("nj,nji->ni", np.array(vels), rot)
-        tgt = np.array(targets)
+        rot, origin = self._frame_stack(ids, frames)  # (N, 3, 3) ENU <- NED, (N, 3)
+        if cmd is not None and not holds:
+            vel = cmd.vel_m_s[rows]
+            tgt = None if cmd.target_m is None else cmd.target_m[rows]
+        else:
+            vel = np.zeros((len(ids), 3))
+            tgt = np.full((len(ids), 3), np.nan)
+            idx = np.array(rows)
+            moved = idx >= 0
+            if cmd is not None and moved.any():
+                vel[moved] = cmd.vel_m_s[idx[moved]]
+                if cmd.target_m is not None:
+                    tgt[moved] = cmd.target_m[idx[moved]]
+            tgt[~moved] = holds
+        # NED = (ENU) @ R row-wise
+        vel_ned = np.einsum("nj,nji->ni", vel, rot)
         pos_ned = None
-        if not np.isnan(tgt[:, 0]).all():
-            pos_ned = np.einsum("nj,nji->ni", tgt - np.array(origins), rot)
-        for sid, msg in zip(ids, encode_ned_batch(ids, 1, boot_ms, vel_ned, pos_ned),
-                            strict=True):
-            fleet.send(sid, msg)
+        if tgt is not None and not np.isnan(tgt[:, 0]).all():
+            pos_ned = np.einsum("nj,nji->ni", tgt - origin, rot)
+        self.fleet.send_many(ids, encode_ned_batch(ids, 1, boot_ms, vel_ned, pos_ned))
         self.stats.setpoints += len(ids)
+
+    def _frame_stack(self, ids: list[int], frames: list[VehicleFrame]
+                     ) -> tuple[FloatArray, FloatArray]:
+        """The vehicles' rotations ENU <- NED (N, 3, 3) and NED origins (N, 3), stacked once
+        and reused while the streamed vehicles and their frames stay the same."""
+        cached = self._stack
+        if (cached is not None and cached[0] == ids
+                and all(map(operator.is_, frames, cached[1]))):
+            return cached[2], cached[3]
+        rot = np.array([f.rot_enu_from_ned for f in frames])
+        origin = np.array([f.origin_enu_m for f in frames])
+        self._stack = (ids, frames, rot, origin)
+        return rot, origin
 
     def _partition_due(self, now_s: float, members: list[int]) -> bool:
         """Attitude form: partition at control.rate_hz, or at once when the members change."""

@@ -12,9 +12,8 @@ from __future__ import annotations
 import struct
 import time
 from collections import Counter
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
-from operator import itemgetter
 
 from .dialect import MAVError, MAVLinkMessage, mavlink2
 from .signing import SignatureVerifier, SigningKey, signing_timestamp
@@ -209,101 +208,93 @@ class FrameParser:
         return i
 
 
-class _Decoder:
-    """Payload -> pymavlink message for one message type (wire order -> field order, arrays,
-    strings), without pymavlink's second header parse and CRC (the parser checked it)."""
-
-    def __init__(self, cls: type[MAVLinkMessage]) -> None:
-        self.cls = cls
-        self.unpacker: struct.Struct = cls.unpacker
-        self.size = cls.unpacker.size
-        # index of each wire-order field's first value in the unpacked tuple
-        starts: list[int] = []
-        pos = 0
-        for length in cls.lengths:
-            starts.append(pos)
-            pos += length
-        self.plan = [(starts[o], cls.lengths[o]) for o in cls.orders]
-        self.simple = all(length == 1 for length in cls.lengths)
-        self.getter = itemgetter(*cls.orders) if len(cls.orders) > 1 else None
-        fmt = cls.unpacker.format
-        self.has_strings = "s" in (fmt if isinstance(fmt, str) else fmt.decode())
-        self.build = _make_builder(cls)
-
-    def __call__(self, payload: bytes) -> tuple[object, ...] | list[object]:
-        """The field values in declaration order."""
-        if len(payload) < self.size:  # MAVLink 2 trims trailing zero bytes
-            payload = payload + bytes(self.size - len(payload))
-        t = self.unpacker.unpack_from(payload)
-        args: tuple[object, ...] | list[object]
-        if self.simple:
-            args = self.getter(t) if self.getter is not None else (t[0],)
-        else:
-            args = [t[s] if n == 1 else list(t[s : s + n]) for s, n in self.plan]
-        if self.has_strings:
-            # char[] fields: text up to the first NUL, as pymavlink's own decode gives (str)
-            args = [
-                a.split(b"\x00", 1)[0].decode("utf-8", "replace") if isinstance(a, bytes) else a
-                for a in args
-            ]
-        return args
+_Decoder = Callable[[bytes, object, bytearray, int, bool, "int | None"], MAVLinkMessage]
 
 
-_Builder = Callable[..., MAVLinkMessage]
+def _text(value: object) -> object:
+    """A char[] field as pymavlink's own decode gives it: text up to the first NUL (str)."""
+    if isinstance(value, bytes):
+        return value.split(b"\x00", 1)[0].decode("utf-8", "replace")
+    return value
 
 
-def _make_builder(cls: type[MAVLinkMessage]) -> _Builder:
-    """A function that fills a ``cls`` instance from decoded values in one dict display.
-
-    pymavlink's constructors cost about half of a decode (base-class init, a throw-away header)
-    and only assign attributes; this assigns the same attributes directly. The generated source
-    uses only the dialect's own field names (Python identifiers).
+def _make_decoder(cls: type[MAVLinkMessage]) -> _Decoder:
+    """``decode(payload, header, msgbuf, crc, signed, link_id)`` -> a ``cls`` message, equal
+    to pymavlink's decode of the same packet, in one generated function: unpack the payload
+    (MAVLink 2 trims trailing zero bytes: padded back here), then assign the attributes in
+    pymavlink's constructor order (so instances share its attribute layout), wire order ->
+    field order, arrays as lists, char[] as str. No second header parse and CRC (the parser
+    checked them), no constructor (it costs about half of a decode and only assigns these
+    attributes). The source uses only the dialect's own field names (Python identifiers).
     """
-    fields = ", ".join(f"{name!r}: v[{k}]" for k, name in enumerate(cls.fieldnames))
+    names = list(cls.fieldnames)
+    if not all(name.isidentifier() for name in names):
+        raise ValueError(f"field names of {cls.msgname} are not identifiers")
+    fmt = cls.unpacker.format
+    has_strings = "s" in (fmt if isinstance(fmt, str) else fmt.decode())
+    # index of each wire-order field's first value in the unpacked tuple
+    starts: list[int] = []
+    pos = 0
+    for length in cls.lengths:
+        starts.append(pos)
+        pos += length
+    stores = []
+    for k, wire in enumerate(cls.orders):
+        first, n = starts[wire], cls.lengths[wire]
+        if n == 1:
+            value = f"_text(t[{first}])" if has_strings else f"t[{first}]"
+        else:
+            value = f"list(t[{first}:{first + n}])"
+        stores.append(f"    m.{names[k]} = {value}\n")
     source = (
-        "def build(v, header, msgbuf, payload, crc, signed, link_id):\n"
+        "def decode(payload, header, msgbuf, crc, signed, link_id):\n"
+        "    short = _size - len(payload)\n"
+        "    t = _unpack(payload + bytes(short) if short > 0 else payload)\n"
         "    m = _new(_cls)\n"
-        f"    m.__dict__ = {{{fields}, '_header': header, '_msgbuf': msgbuf,"
-        " '_payload': payload, '_crc': crc, '_signed': signed, '_link_id': link_id,"
-        " '_fieldnames': _cls.fieldnames, '_type': _cls.msgname, '_instances': None,"
-        " '_instance_field': _cls.instance_field, '_instance_offset': _cls.instance_offset}\n"
+        "    m._header = header\n"
+        "    m._payload = payload\n"
+        "    m._msgbuf = msgbuf\n"
+        "    m._crc = crc\n"
+        "    m._fieldnames = _fieldnames\n"
+        "    m._type = _msgname\n"
+        "    m._signed = signed\n"
+        "    m._link_id = link_id\n"
+        "    m._instances = None\n"
+        "    m._instance_field = _instance_field\n"
+        "    m._instance_offset = _instance_offset\n"
+        f"{''.join(stores)}"
         "    return m\n"
     )
-    namespace: dict[str, object] = {"_new": object.__new__, "_cls": cls}
+    namespace: dict[str, object] = {
+        "_new": object.__new__, "_cls": cls, "_size": cls.unpacker.size,
+        "_unpack": cls.unpacker.unpack, "_text": _text, "_fieldnames": cls.fieldnames,
+        "_msgname": cls.msgname, "_instance_field": cls.instance_field,
+        "_instance_offset": cls.instance_offset,
+    }
     exec(source, namespace)  # trusted: generated from the dialect's field names only
-    builder = namespace["build"]
-    assert callable(builder)
-    return builder  # type: ignore[no-any-return]
+    decode = namespace["decode"]
+    assert callable(decode)
+    return decode  # type: ignore[no-any-return]
 
 
 _DECODERS: dict[int, _Decoder] = {}
+_Header = mavlink2.MAVLink_header
 
 
 def _decode(raw: bytes, msg_id: int, v2: bool, signed: bool) -> MAVLinkMessage:
-    """Decode a CRC-checked packet into a pymavlink message with its header fields set.
-
-    The message object is filled directly (``__new__`` + ``__dict__``): pymavlink's
-    constructors cost about half of a decode and only assign these same attributes.
-    """
+    """Decode a CRC-checked packet into a pymavlink message with its header fields set."""
     decoder = _DECODERS.get(msg_id)
     if decoder is None:
-        decoder = _DECODERS[msg_id] = _Decoder(mavlink2.mavlink_map[msg_id])
-    hlen = _HEADER_V2 if v2 else _HEADER_V1
+        decoder = _DECODERS[msg_id] = _make_decoder(mavlink2.mavlink_map[msg_id])
     end = len(raw) - 2 - (_SIG_LEN if signed else 0)
-    values = decoder(raw[hlen:end])
     if v2:
-        iflags, cflags, seq, sys_id, comp_id = raw[2], raw[3], raw[4], raw[5], raw[6]
+        hlen = _HEADER_V2
+        header = _Header(msg_id, raw[2], raw[3], end - hlen, raw[4], raw[5], raw[6])
     else:
-        iflags, cflags, seq, sys_id, comp_id = 0, 0, raw[2], raw[3], raw[4]
-    return decoder.build(
-        values,
-        mavlink2.MAVLink_header(msg_id, iflags, cflags, end - hlen, seq, sys_id, comp_id),
-        bytearray(raw),
-        raw[hlen:end],
-        raw[end] | (raw[end + 1] << 8),
-        signed,
-        raw[end + 2] if signed else None,
-    )
+        hlen = _HEADER_V1
+        header = _Header(msg_id, 0, 0, end - hlen, raw[2], raw[3], raw[4])
+    return decoder(raw[hlen:end], header, bytearray(raw), raw[end] | (raw[end + 1] << 8),
+                   signed, raw[end + 2] if signed else None)
 
 
 def _next_magic(buf: bytes, start: int) -> int:
@@ -425,3 +416,29 @@ class Packer:
         mav.seq = (mav.seq + 1) & 0xFF
         self.packets += 1
         return raw
+
+    def pack_many(self, msgs: Sequence[MAVLinkMessage]) -> list[bytes]:
+        """``[pack(m) for m in msgs]`` (the same bytes and sequence numbers), with the
+        unsigned framing of `FAST_LAYOUTS` inlined: a tick's setpoints in one call."""
+        if self._signed:
+            return [self.pack(m) for m in msgs]
+        mav = self._mav
+        seq, sys_id, comp_id = mav.seq, self.sys_id, self.comp_id
+        layouts, h2, crc16, crc_le = FAST_LAYOUTS, _H2.pack, _crc16_update, _CRC_LE.pack
+        out: list[bytes] = []
+        for msg in msgs:
+            layout = layouts.get(type(msg))
+            if layout is None:
+                mav.seq = seq
+                out.append(msg.pack(mav))
+            else:
+                payload = layout.payload(msg)
+                body = payload.rstrip(b"\x00") or payload[:1]  # as FastLayout.frame
+                mid = layout.msg_id
+                packet = h2(_MAGIC_V2, len(body), 0, 0, seq, sys_id, comp_id, mid & 0xFFFF,
+                            mid >> 16) + body
+                out.append(packet + crc_le(crc16(packet[1:] + layout.crc_extra, 0xFFFF)))
+            seq = (seq + 1) & 0xFF
+        mav.seq = seq
+        self.packets += len(out)
+        return out

@@ -12,7 +12,7 @@ import asyncio
 import contextlib
 import os
 import socket
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Sequence
 from types import TracebackType
 
 from .codec import Frame, FrameParser
@@ -72,6 +72,11 @@ class Link:
     def send(self, raw: bytes, to_sys_id: int | None = None) -> None:
         """Send one packed packet, to the address of ``to_sys_id`` where that matters."""
         raise NotImplementedError
+
+    def send_many(self, raws: Sequence[bytes], to_sys_ids: Sequence[int | None]) -> None:
+        """``send(raws[k], to_sys_ids[k])`` for every k, in order."""
+        for raw, sys_id in zip(raws, to_sys_ids, strict=True):
+            self.send(raw, sys_id)
 
     def _deliver(self, frames: list[Frame]) -> None:
         tlog = self.tlog
@@ -158,6 +163,25 @@ class UdpLink(Link):
             for addr in set(self.peers.values()):
                 sock.sendto(raw, addr)
         self._record_tx(raw)
+
+    def send_many(self, raws: Sequence[bytes], to_sys_ids: Sequence[int | None]) -> None:
+        sock = self._sock
+        if sock is None or self.endpoint.scheme != "udpin" or not all(to_sys_ids):
+            super().send_many(raws, to_sys_ids)
+            return
+        # udpin to known system ids (a tick's setpoints): each to its vehicle's address
+        peers, tlog = self.peers, self.tlog
+        out: list[tuple[bytes, Address]] = []
+        for raw, sys_id in zip(raws, to_sys_ids, strict=True):
+            addr = peers.get(sys_id)  # type: ignore[arg-type]
+            if addr is None:
+                self.unroutable += 1
+                continue
+            out.append((raw, addr))
+            if tlog is not None:
+                tlog.write(raw)
+        sock.sendto_many(out)
+        self.tx_packets += len(out)
 
     async def close(self) -> None:
         if self._sock is not None:

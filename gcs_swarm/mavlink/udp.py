@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import socket
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 Address = tuple[str, int]
 DatagramHandler = Callable[[bytes, Address], None]
@@ -85,6 +85,19 @@ class DatagramSocket:
         except OSError:
             # nobody listening (ECONNREFUSED) or unreachable: UDP is fire-and-forget
             self.send_drops += 1
+
+    def sendto_many(self, datagrams: Iterable[tuple[bytes, Address]]) -> None:
+        """`sendto` for each (data, address), in order (one call for a tick's setpoints)."""
+        send = self._sock.sendto
+        sent = drops = 0
+        for data, addr in datagrams:
+            try:
+                send(data, addr)
+                sent += 1
+            except OSError:  # full buffer (BlockingIOError), refused, unreachable: as sendto
+                drops += 1
+        self.tx_datagrams += sent
+        self.send_drops += drops
 
     def close(self) -> None:
         """Stop reading and close the socket (idempotent)."""

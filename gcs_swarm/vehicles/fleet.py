@@ -17,7 +17,7 @@ from .autopilots import strategy_for
 from .autopilots.base import ModeCommand
 from .commands import Command, CommandSender
 from .params import ParamRead, ParamReader
-from .proxy import HEARTBEAT, MAV_TYPE_GCS, VehicleProxy
+from .proxy import HEARTBEAT, MAV_TYPE_GCS, VehicleProxy, refresh_enu
 
 COMMAND_ACK, PARAM_VALUE = 77, 22
 Outgoing = tuple[int, MAVLinkMessage]
@@ -108,6 +108,15 @@ class Fleet:
     def send(self, sys_id: int, msg: MAVLinkMessage) -> None:
         """Queue any message for a vehicle (setpoints, message-interval requests)."""
         self._outbox.append((sys_id, msg))
+
+    def send_many(self, sys_ids: Iterable[int], msgs: Iterable[MAVLinkMessage]) -> None:
+        """Queue ``msgs[k]`` for ``sys_ids[k]`` (one setpoint per streamed vehicle)."""
+        self._outbox.extend(zip(sys_ids, msgs, strict=True))
+
+    def refresh_positions(self) -> None:
+        """Convert every new position to the mission frame in one batch (see `refresh_enu`);
+        call before reading ``pos_enu_m`` of many vehicles."""
+        refresh_enu(self.vehicles.values())
 
     def poll(self, now_s: float) -> None:
         """Retries and timeouts of commands and parameter reads (queued to the outbox)."""

@@ -10,6 +10,7 @@ seconds (monotonic); nothing here reads a clock.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,8 +96,11 @@ class VehicleProxy:
         self.last_heartbeat_s: float | None = None
         self.first_heartbeat_s: float | None = None
         self.heartbeats = 0
-        self.pos_ned_m: FloatArray | None = None
-        self.vel_ned_m_s: FloatArray | None = None
+        #: the latest LOCAL_POSITION_NED x, y, z m, vx, vy, vz m/s (vehicle NED), as received:
+        #: arrays and mission-frame vectors are built from it on first use, not per message
+        self._local_ned: tuple[float, float, float, float, float, float] | None = None
+        self._pos_ned_cache: FloatArray | None = None
+        self._vel_ned_cache: FloatArray | None = None
         self.position_time_s: float | None = None
         self.position_boot_ms: int | None = None
         self.attitude: Attitude | None = None
@@ -112,8 +116,10 @@ class VehicleProxy:
         self.home_ned_m: FloatArray | None = None
         self._gps_origin: Origin | None = None
         self._home_origin: Origin | None = None
-        #: pos_enu_m of the latest position (read several times per control tick)
+        #: pos_enu_m / vel_enu_m_s of the latest position (read several times per control
+        #: tick; `refresh_enu` fills them for a whole fleet at once)
         self._pos_enu_cache: FloatArray | None = None
+        self._vel_enu_cache: FloatArray | None = None
         self._rot_enu_cache: FloatArray | None = None
 
     # ---- input -------------------------------------------------------------------------
@@ -129,9 +135,10 @@ class VehicleProxy:
                 return  # only the autopilot's heartbeat carries mode/armed (MAVSDK rule)
             self._on_heartbeat(msg, now_s)
         elif msg_id == LOCAL_POSITION_NED:
-            self.pos_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
-            self.vel_ned_m_s = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
-            self._pos_enu_cache = None
+            # the hot path (30-50 Hz per vehicle): store the floats, build arrays on use
+            self._local_ned = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
+            self._pos_ned_cache = self._vel_ned_cache = None
+            self._pos_enu_cache = self._vel_enu_cache = None
             self.position_time_s = now_s
             self.position_boot_ms = int(msg.time_boot_ms)
         elif msg_id == ATTITUDE_QUATERNION:
@@ -185,7 +192,7 @@ class VehicleProxy:
         """Set (or replace) the mission origin, e.g. taken from the first vehicle's home."""
         self.mission_origin = mission_origin
         self.frame = None
-        self._pos_enu_cache = self._rot_enu_cache = None
+        self._pos_enu_cache = self._vel_enu_cache = self._rot_enu_cache = None
         self._update_frame()
 
     def _update_frame(self) -> None:
@@ -200,26 +207,54 @@ class VehicleProxy:
         if self.mission_origin is not None:
             # once per origin: pymap3d is not called per message
             self.frame = VehicleFrame.between(origin, self.mission_origin)
-            self._pos_enu_cache = self._rot_enu_cache = None
+            self._pos_enu_cache = self._vel_enu_cache = self._rot_enu_cache = None
 
     # ---- derived state -----------------------------------------------------------------
 
     @property
+    def pos_ned_m(self) -> FloatArray | None:
+        """The latest LOCAL_POSITION_NED position, vehicle NED m (None until heard)."""
+        if self._pos_ned_cache is None:
+            if self._local_ned is None:
+                return None
+            self._pos_ned_cache = np.array(self._local_ned[:3], dtype=float)
+            self._pos_ned_cache.setflags(write=False)
+        return self._pos_ned_cache
+
+    @property
+    def vel_ned_m_s(self) -> FloatArray | None:
+        """The latest LOCAL_POSITION_NED velocity, vehicle NED m/s (None until heard)."""
+        if self._vel_ned_cache is None:
+            if self._local_ned is None:
+                return None
+            self._vel_ned_cache = np.array(self._local_ned[3:], dtype=float)
+            self._vel_ned_cache.setflags(write=False)
+        return self._vel_ned_cache
+
+    @property
     def pos_enu_m(self) -> FloatArray | None:
-        """Position in the mission frame, ENU m (None until origin and position are known)."""
-        if self.frame is None or self.pos_ned_m is None:
+        """Position in the mission frame, ENU m (None until origin and position are known);
+        read-only."""
+        cached = self._pos_enu_cache
+        if cached is not None:
+            return cached
+        if self.frame is None or self._local_ned is None:
             return None
-        if self._pos_enu_cache is None:
-            self._pos_enu_cache = self.frame.pos_enu_from_ned(self.pos_ned_m)
-            self._pos_enu_cache.setflags(write=False)
+        self._pos_enu_cache = self.frame.pos_enu_from_ned(self._local_ned[:3])
+        self._pos_enu_cache.setflags(write=False)
         return self._pos_enu_cache
 
     @property
     def vel_enu_m_s(self) -> FloatArray | None:
-        """Velocity in the mission frame, ENU m/s (None until known)."""
-        if self.frame is None or self.vel_ned_m_s is None:
+        """Velocity in the mission frame, ENU m/s (None until known); read-only."""
+        cached = self._vel_enu_cache
+        if cached is not None:
+            return cached
+        if self.frame is None or self._local_ned is None:
             return None
-        return self.frame.vec_enu_from_ned(self.vel_ned_m_s)
+        self._vel_enu_cache = self.frame.vec_enu_from_ned(self._local_ned[3:])
+        self._vel_enu_cache.setflags(write=False)
+        return self._vel_enu_cache
 
     @property
     def rot_enu_flu(self) -> FloatArray | None:
@@ -287,6 +322,30 @@ class VehicleProxy:
     def in_setpoint_mode(self) -> bool:
         """The vehicle follows streamed setpoints (PX4 OFFBOARD / ArduPilot GUIDED)."""
         return self.mode is self.strategy.setpoint_mode
+
+
+def refresh_enu(proxies: Iterable[VehicleProxy]) -> None:
+    """Fill ``pos_enu_m`` and ``vel_enu_m_s`` of every proxy with a new position in one batched
+    conversion (the same affine map as the per-vehicle properties): the control tick reads
+    every vehicle's position, and per-vehicle 3-vector numpy calls cost more than the maths."""
+    stale = [v for v in proxies
+             if v._pos_enu_cache is None and v._local_ned is not None and v.frame is not None]
+    if len(stale) < _BATCH_MIN:
+        return  # the properties convert on first read
+    frames = [v.frame for v in stale]
+    rot = np.array([f.rot_enu_from_ned for f in frames])  # type: ignore[union-attr]
+    origin = np.array([f.origin_enu_m for f in frames])  # type: ignore[union-attr]
+    ned = np.array([v._local_ned for v in stale], dtype=float)
+    pos = np.einsum("nij,nj->ni", rot, ned[:, :3]) + origin
+    vel = np.einsum("nij,nj->ni", rot, ned[:, 3:])
+    pos.setflags(write=False)
+    vel.setflags(write=False)
+    for v, p, u in zip(stale, pos, vel, strict=True):
+        v._pos_enu_cache, v._vel_enu_cache = p, u
+
+
+#: fewer stale vehicles than this are converted one by one (no gain in batching them)
+_BATCH_MIN = 4
 
 
 def _quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> FloatArray:
