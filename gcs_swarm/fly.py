@@ -409,12 +409,12 @@ def run_fly(args: argparse.Namespace) -> int:
     try:
         code = asyncio.run(main())
     except LinkError as exc:
-        tlog.close()
         return fail(str(exc), EXIT_BAD_INPUT)
     except SimulatorError as exc:
-        tlog.close()
         return fail(str(exc), EXIT_NOT_COMPLETED)
-    tlog.close()
+    finally:
+        tlog.close()
+        session.close()
     extra = {"speed": plan.speed, "simulator": plan.simulator is not None,
              "wall_time_s": round(time.monotonic() - wall0, 3)}
     summary = write_fly_outputs(plan.out, session, extra=extra)

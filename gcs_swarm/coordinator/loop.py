@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from concurrent.futures import Executor
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +28,7 @@ from gcs_swarm.survey.replanner import SurveyReplanner
 from .safety import BoxFence, SafetyLayer, SafetyReport
 
 FloatArray = NDArray[np.float64]
+Level = Literal["info", "warning", "error"]
 PartitionFn = Callable[[PlanarRegion, FloatArray], Partition]
 
 FENCE_MARGIN_M = 10.0
@@ -109,7 +111,7 @@ class ControlLoop:
             motion = self.replanner.motion
         self.motion = motion if motion is not None else motion_for(
             mission.task, n_vehicles=mission.vehicles.count)
-        self._notes: list[tuple[str, str]] = []
+        self._notes: list[tuple[Level, str]] = []
         d_c = mission.control.repulsion_distance_m
         self.safety = safety if safety is not None else SafetyLayer(
             max_speed_m_s=mission.vehicles.max_speed_m_s,
@@ -125,7 +127,7 @@ class ControlLoop:
         """Task time at which F(t) stops for good (None: never, or a re-plan is pending)."""
         return self.motion.end_s
 
-    def take_notes(self) -> list[tuple[str, str]]:
+    def take_notes(self) -> list[tuple[Level, str]]:
         """(level, text) of what the loop did that the operator should see since last asked
         (survey re-plans)."""
         notes, self._notes = self._notes, []

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED
 from gcs_swarm.mission.domain import Mission, Origin, SurveyTask
@@ -117,11 +118,14 @@ class MissionPhases:
     """Drives a fleet through a mission; call ``step(now_s)`` every tick."""
 
     def __init__(self, mission: Mission, fleet: Fleet, config: PhaseConfig | None = None,
-                 *, start_s: float = 0.0,
+                 *, start_s: float = 0.0, region0_m: ArrayLike | None = None,
                  task_end_s: Callable[[], float | None] | None = None) -> None:
-        """``task_end_s``: when F(t) stops for good, task time (None: not known yet, e.g.
-        while a survey is re-planned). A survey's RUN ends then (see `_step_run`)."""
+        """``region0_m``: F(0)'s vertices (mission frame, m; the take-off altitude follows
+        them), by default from the task (a survey is then planned once more).
+        ``task_end_s``: when F(t) stops for good, task time (None: not known yet, e.g. while
+        a survey is re-planned). A survey's RUN ends then (see `_step_run`)."""
         self.mission = mission
+        self._region0_m = None if region0_m is None else np.asarray(region0_m, dtype=float)
         self.fleet = fleet
         self.config = config or PhaseConfig()
         self.phase = Phase.CONNECT
@@ -358,6 +362,8 @@ class MissionPhases:
 
     def mission_task_vertices(self) -> np.ndarray:
         """F(0)'s vertices (mission frame, m), from the region motion of the task."""
+        if self._region0_m is not None:
+            return self._region0_m
         from gcs_swarm.coverage.task_motion import motion_for
 
         return np.asarray(motion_for(

@@ -137,8 +137,11 @@ class CoordinatorSession:
                           if inject_failures else [])
         self._failures_enabled: set[int] = set()
         self.fleet = Fleet(own_system, own_component, mission.origin, expected_ids=expected_ids)
-        self.phases = MissionPhases(mission, self.fleet, config, start_s=start_s)
-        self.loop = ControlLoop(mission)
+        self.loop = ControlLoop(mission)  # plans a survey here, before any vehicle waits
+        self.phases = MissionPhases(
+            mission, self.fleet, config, start_s=start_s,
+            region0_m=self.loop.motion.region_at(0.0).vertices_m,
+            task_end_s=lambda: self.loop.task_end_s)
         self.stats = SessionStats()
         self._hold_m: dict[int, FloatArray] = {}
         self.tracker = (AttitudeTracker(mission, self.loop.motion, self.loop.safety,
@@ -169,8 +172,14 @@ class CoordinatorSession:
         stream = phases.stream_ids()
         if stream:
             self._stream(now_s, stream)
+        for level, text in self.loop.take_notes():  # survey re-plans
+            phases.note(text, level)
         self.stats.ticks += 1
         return self.fleet.take_outbox()
+
+    def close(self) -> None:
+        """Release what the control loop holds (a survey's re-planning worker)."""
+        self.loop.close()
 
     def stop(self, now_s: float, reason: str) -> None:
         """Operator stop: the phase machine runs the end action, then ABORTED."""
