@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from fake_px4 import FakePx4, spawn_origin
 
 from gcs_swarm.coordinator.phases import Phase, PhaseConfig
-from gcs_swarm.coordinator.session import CoordinatorSession
+from gcs_swarm.coordinator.session import CoordinatorSession, LogRow, TickRows
 from gcs_swarm.mavlink import FrameParser, Packer
 from gcs_swarm.mission.domain import (
     BarrierTask,
@@ -131,3 +132,24 @@ def test_lost_vehicle_is_dropped_and_neighbours_repartition_within_a_second() ->
     # 3 s after the last 1 Hz heartbeat, which came up to 1 s before the kill
     assert 2.0 <= marks["dropped"] - marks["killed"] <= 3.1
     assert marks["repartitioned"] - marks["dropped"] <= 1.0
+
+
+def test_trajectory_log_reads_back_row_by_row_in_tick_order() -> None:
+    rows = TickRows()
+    assert not rows and len(rows) == 0 and list(rows) == []
+    pos = np.arange(9.0).reshape(3, 3)
+    rows.add_tick(0.02, (1, 2, 5), pos, -pos)
+    pos[:] = 0.0  # the log keeps its own copy
+    rows.append(LogRow(0.04, 2, np.array([7.0, 8.0, 9.0]), np.zeros(3)))
+    assert len(rows) == 4
+    got = [(r.t_s, r.sys_id, r.pos_m.tolist(), r.vel_m_s.tolist()) for r in rows]
+    assert got == [(0.02, 1, [0.0, 1.0, 2.0], [-0.0, -1.0, -2.0]),
+                   (0.02, 2, [3.0, 4.0, 5.0], [-3.0, -4.0, -5.0]),
+                   (0.02, 5, [6.0, 7.0, 8.0], [-6.0, -7.0, -8.0]),
+                   (0.04, 2, [7.0, 8.0, 9.0], [0.0, 0.0, 0.0])]
+    assert rows[2].sys_id == 5 and rows[-1].t_s == 0.04 and rows[-4].sys_id == 1
+    assert [r.sys_id for r in rows[1:3]] == [2, 5]
+    with pytest.raises(IndexError):
+        rows[4]
+    with pytest.raises(ValueError):
+        rows.add_tick(0.06, (1, 2), np.zeros((3, 3)), np.zeros((3, 3)))

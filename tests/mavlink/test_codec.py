@@ -237,3 +237,59 @@ def test_signing_packer_falls_back_to_pymavlink_and_signs_setpoints() -> None:
         verifier=SignatureVerifier(key, now_unix_s=lambda: 1.8e9)).feed(raw)
     assert len(frames) == 1 and frames[0].signed and frames[0].msg is not None
     assert frames[0].msg.type_mask == 0x0DC0
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_pack_many_gives_the_bytes_and_sequence_numbers_of_pack_one_by_one(signed: bool) -> None:
+    rng = np.random.default_rng(11)
+    hb = mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)
+    msgs = [hb if k % 5 == 0 else _position_target(rng, 0x0DC7) if k % 5 < 4
+            else _attitude_target(rng, 0x07) for k in range(300)]  # past a sequence wrap
+    key = SigningKey(b"\x07" * 32) if signed else None
+    one = Packer(245, 190, signing_key=key, now_unix_s=1.8e9)
+    many = Packer(245, 190, signing_key=key, now_unix_s=1.8e9)
+    one.mav.seq = many.mav.seq = 250
+    expected = [one.pack(m) for m in msgs[:150]] + [one.pack(m) for m in msgs[150:]]
+    got = many.pack_many(msgs[:150]) + many.pack_many(msgs[150:])
+    assert got == expected
+    assert many.mav.seq == one.mav.seq == (250 + 300) & 0xFF and many.packets == 300
+    assert [f.seq for f in FrameParser().feed(b"".join(got))] == [
+        (250 + k) & 0xFF for k in range(300)]
+
+
+def test_decoded_messages_equal_pymavlink_for_every_message_type() -> None:
+    """Every dialect message with random fields (arrays, char[], trimmed zero tails) decodes to
+    the values, types and header pymavlink's own parser gives."""
+    rng = np.random.default_rng(3)
+    sender = mavlink2.MAVLink(None, srcSystem=9, srcComponent=4)
+    reference = mavlink2.MAVLink(None)
+    parser = FrameParser()
+    checked = 0
+    for cls in mavlink2.mavlink_map.values():
+        args: list[object] = []
+        for k, ftype in enumerate(cls.fieldtypes):
+            length = cls.array_lengths[cls.orders[k]]
+            if ftype == "char":
+                args.append(b"ab\x00c"[: int(rng.integers(0, 4))] if length else b"a")
+                continue
+            if ftype.startswith(("float", "double")):
+                def value() -> object:
+                    return float(np.float32(rng.uniform(-1e3, 1e3)))
+            else:
+                top = 2 ** (int("".join(c for c in ftype if c.isdigit())) - 1)
+                def value(top: int = top) -> object:
+                    return 0 if rng.random() < 0.3 else int(rng.integers(0, top))
+            args.append([value() for _ in range(length)] if length else value())
+        raw = bytes(cls(*args).pack(sender))
+        (frame,) = parser.feed_datagram(raw)
+        want = reference.decode(bytearray(raw))
+        got = frame.msg
+        assert got is not None and type(got) is type(want) and got == want, cls.msgname
+        for name in want.get_fieldnames():
+            a, b = getattr(got, name), getattr(want, name)
+            assert type(a) is type(b) and (a == b or a != a), (cls.msgname, name)
+        assert (got.get_srcSystem(), got.get_srcComponent(), got.get_seq()) == (
+            want.get_srcSystem(), want.get_srcComponent(), want.get_seq())
+        assert got.get_msgbuf() == bytearray(raw)
+        checked += 1
+    assert checked == len(mavlink2.mavlink_map)

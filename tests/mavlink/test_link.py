@@ -75,6 +75,37 @@ async def test_udpin_answers_each_system_id_at_its_own_address() -> None:
                 sock.close()
 
 
+async def test_udpin_send_many_sends_each_packet_to_its_system_ids_address_in_order() -> None:
+    received: list[Frame] = []
+    link = make_link("udpin://127.0.0.1:0", received.append)
+    assert isinstance(link, UdpLink)
+    async with link:
+        port = link.local_address[1]
+        peers = {sysid: _udp_peer() for sysid in (1, 2)}
+        try:
+            for sysid, sock in peers.items():
+                sock.sendto(_heartbeat(Packer(sysid, 1)), ("127.0.0.1", port))
+            await _until(lambda: len(received) == 2)
+            gcs = Packer(245, 190)
+            targets = [2, 1, 7, 2]  # 7 was never heard: unroutable, the rest still sent
+            raws = gcs.pack_many([gcs.mav.command_long_encode(t, 1, 400, 0, k, 0, 0, 0, 0, 0, 0)
+                                  for k, t in enumerate(targets)])
+            link.send_many(raws, targets)
+            assert link.unroutable == 1 and link.tx_packets == 3
+            loop = asyncio.get_running_loop()
+            got: dict[int, list[float]] = {1: [], 2: []}
+            for sysid, count in ((2, 2), (1, 1)):
+                for _ in range(count):
+                    data = await asyncio.wait_for(loop.sock_recv(peers[sysid], 2048), TIMEOUT_S)
+                    msg = FrameParser().feed_datagram(data)[0].msg
+                    assert msg is not None and msg.target_system == sysid
+                    got[sysid].append(msg.param1)
+            assert got == {2: [0.0, 3.0], 1: [1.0]}
+        finally:
+            for sock in peers.values():
+                sock.close()
+
+
 async def test_udpout_sends_to_its_remote_and_hears_replies() -> None:
     vehicle = _udp_peer()
     received: list[Frame] = []

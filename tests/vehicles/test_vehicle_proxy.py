@@ -10,7 +10,7 @@ from gcs_swarm.mavlink.dialect import mavlink2
 from gcs_swarm.mission.domain import Origin
 from gcs_swarm.vehicles.autopilots import FlightMode, PX4Strategy
 from gcs_swarm.vehicles.frames import VehicleFrame
-from gcs_swarm.vehicles.proxy import VehicleProxy
+from gcs_swarm.vehicles.proxy import VehicleProxy, refresh_enu
 
 MISSION = Origin(47.397742, 8.545594, 488.0)
 HOLD, OFFBOARD = 50593792, 393216
@@ -86,3 +86,34 @@ def test_sys_status_health_battery_and_landed_state() -> None:
     assert not p.in_air
     p.handle(wire(mavlink2.MAVLink_attitude_message(0, 0.1, -0.2, 1.5, 0.0, 0.0, 0.3), 1), 3.0)
     assert p.attitude is not None and p.attitude.yaw_rad == pytest.approx(1.5)
+
+
+def test_fleet_wide_batch_conversion_gives_each_vehicles_own_mission_frame_position() -> None:
+    """refresh_enu converts many vehicles at once through each one's own origin: the same
+    mission-frame positions and velocities as one by one, and a new position replaces it."""
+    rng = np.random.default_rng(5)
+    batch, single = [], []
+    for k in range(12):
+        origin = Origin(MISSION.lat_deg + 1e-4 * k, MISSION.lon_deg - 2e-4 * k, 480.0 + k)
+        ned, vel = rng.uniform(-50, 50, 3), rng.uniform(-3, 3, 3)
+        for group in (batch, single):
+            p = _proxy(k + 1)
+            p.handle(gps_origin(k + 1, origin.lat_deg, origin.lon_deg, origin.alt_m), 0.0)
+            p.handle(local_position(k + 1, ned, vel), 0.1)
+            group.append(p)
+    no_frame = VehicleProxy(99, PX4Strategy(), None)
+    no_frame.handle(local_position(99, (1.0, 2.0, 3.0)), 0.1)
+    refresh_enu([*batch, no_frame])
+    assert no_frame.pos_enu_m is None and no_frame.vel_enu_m_s is None
+    for a, b in zip(batch, single, strict=True):
+        assert a._pos_enu_cache is not None  # filled by the batch, not on this read
+        np.testing.assert_allclose(a.pos_enu_m, b.pos_enu_m, atol=1e-9)
+        np.testing.assert_allclose(a.vel_enu_m_s, b.vel_enu_m_s, atol=1e-12)
+        with pytest.raises(ValueError):
+            a.pos_enu_m[0] = 0.0  # shared by every reader of the tick: read-only
+    p = batch[3]
+    target = np.array([4.0, -6.0, 8.0])
+    p.handle(local_position(4, p.frame.pos_ned_from_enu(target), (0.0, 1.0, 0.0)), 0.2)
+    refresh_enu(batch)
+    np.testing.assert_allclose(p.pos_enu_m, target, atol=1e-5)  # float32 on the wire
+    np.testing.assert_allclose(p.vel_ned_m_s, [0.0, 1.0, 0.0])
