@@ -11,6 +11,7 @@ from __future__ import annotations
 import operator
 import struct
 from collections.abc import Hashable, Iterator, Sequence
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import overload
 
@@ -126,18 +127,20 @@ class CoordinatorSession:
     def __init__(self, mission: Mission, *, config: PhaseConfig | None = None,
                  own_system: int = GCS_SYSTEM_ID, own_component: int = GCS_COMPONENT_ID,
                  expected_ids: list[int] | None = None, start_s: float = 0.0,
-                 inject_failures: bool = False, thrust_model: ThrustModel = X500_THRUST
-                 ) -> None:
+                 inject_failures: bool = False, thrust_model: ThrustModel = X500_THRUST,
+                 replan_executor: Executor | None = None) -> None:
         """``inject_failures``: the vehicles are simulated; kill the mission's ``failures:``
         at their task times with MAV_CMD_INJECT_FAILURE (motors off, then MAVLink silent).
         Never set this for real vehicles. ``thrust_model``: mass and hover thrust of the
-        vehicles (attitude form only)."""
+        vehicles (attitude form only). ``replan_executor``: where a survey is re-planned
+        (default: a worker process; see `ControlLoop`)."""
         self.mission = mission
         self._failures = (sorted((f.at_s, f.vehicle_index + 1) for f in mission.failures)
                           if inject_failures else [])
         self._failures_enabled: set[int] = set()
         self.fleet = Fleet(own_system, own_component, mission.origin, expected_ids=expected_ids)
-        self.loop = ControlLoop(mission)  # plans a survey here, before any vehicle waits
+        # a survey is planned here, before any vehicle waits on the loop
+        self.loop = ControlLoop(mission, replan_executor=replan_executor)
         self.phases = MissionPhases(
             mission, self.fleet, config, start_s=start_s,
             region0_m=self.loop.motion.region_at(0.0).vertices_m,

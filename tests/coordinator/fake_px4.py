@@ -158,3 +158,27 @@ class FakePx4:
 def spawn_origin(mission: Origin, enu_m) -> Origin:
     lat, lon, alt = pymap3d.enu2geodetic(*enu_m, mission.lat_deg, mission.lon_deg, mission.alt_m)
     return Origin(float(lat), float(lon), float(alt))
+
+
+def run_session(session, vehicles: list[FakePx4], t_end: float, on_tick=None,
+                dt: float = 0.05) -> float:
+    """Steps ``session`` and the fake vehicles together on an explicit clock (real bytes
+    both ways) until ``t_end`` or the session finishes; returns the last time."""
+    packer = Packer(245, 190)
+    parser = FrameParser()
+    by_id = {v.sys_id: v for v in vehicles}
+    t = 0.0
+    while t < t_end and not session.finished:
+        for v in vehicles:
+            for raw in v.step(t, dt):
+                for frame in parser.feed_datagram(raw):
+                    session.handle(frame.msg, t, source=("udp", v.sys_id))
+        for sid, msg in session.tick(t):
+            raw = packer.pack(msg)
+            for reply in by_id[sid].receive(raw, t):
+                for frame in parser.feed_datagram(reply):
+                    session.handle(frame.msg, t, source=("udp", sid))
+        if on_tick is not None:
+            on_tick(t)
+        t = round(t + dt, 6)
+    return t
