@@ -1,25 +1,32 @@
 """Cell masses and first moments for a small swarm, all pairs at once (phi = 1).
 
-Same boundary integration as `moments`, written on dense (N, N, ...) arrays so that a swarm of
-a dozen vehicles costs a few dozen numpy calls and no Delaunay triangulation:
+Same boundary integration as `moments`, written on dense arrays so that a swarm of a dozen
+vehicles costs a few dozen numpy calls and no Delaunay triangulation:
 
 - the Voronoi edge of (i, j) is the part of their bisector q = m_ij + s t_ij
-  (t_ij = perp(p_j - p_i), unnormalised) that satisfies every constraint k (closer to i than
+  (t_ij = rot90(p_j - p_i), unnormalised) that satisfies every constraint k (closer to i than
   to k); its in-region parts come from the sorted crossings with the region outline;
-- the part of region edge k that belongs to cell i is the interval of u in [0, 1] where
-  R_k + u (R_k+1 - R_k) is closer to i than to every j (one interval: a line meets a convex
+- the part of region edge e that belongs to cell i is the interval of u in [0, 1] where
+  R_e + u (R_e+1 - R_e) is closer to i than to every j (one interval: a line meets a convex
   Voronoi cell once).
 
-Speed (n ~ 10: ~50 numpy calls, ~25 us on an idle core): the constraint products a, b come
-from one batched matmul laid out [k, i, j]; the offsets n_ij . (R - m_ij) and t_ij . (R - m_ij)
-of all outline vertices from all bisectors from one (4 l, 2) @ (2, N N) product (the outline
-matrix is per region, `SmallRegion`, cached on the region and shared by translated copies),
-laid out [vertex slot, pair] so that every reduction runs over a leading axis (several times
-faster in numpy than over a short trailing one). The offsets are taken relative to the
-midpoint m_ij, so near-coincident generators keep their relative precision. Unused interval
-ends are a large finite number (not inf) so that empty intervals add exact zeros without masks.
+Both kinds of interval are "x den <= num for every constraint", so they are cut by one pair of
+reductions over one stacked array. Speed (numpy per-call overhead is the cost at n ~ 10): all
+the products come from one batched matmul, rows [p_k - p_b ..., R_v - p_b ...] times columns
+[p_c - p_b ..., perp(p_c - p_b) ...] for every b:
 
-Exact for any input with distinct generators, including two vehicles and collinear ones.
+- [k, i, j]: 2 b = (p_i - p_k) . (p_j - p_k) and a = cross(p_i - p_k, p_j - p_k), the Voronoi
+  constraint 2 s a <= 2 b of pair (i, j) by generator k (exact zeros for k = i, j);
+- [b, v, c]: (R_v - p_b) . d_bc and (R_v - p_b) . perp(d_bc), the offsets of outline vertex v
+  from the bisector of (b, c) along its normal and tangent (taken relative to p_b, so that
+  near-coincident generators keep their relative precision). Vertices R_v and R_v+1 are both
+  rows, so a vertex's side of a bisector is one number for both of its edges (crossings pair
+  up), and the pair (i, j) is read at [j, e, i] for the outline edges, so every reduction runs
+  over the leading axis (several times faster in numpy than over a short trailing one).
+
+Unused interval ends are a large finite number (not inf) so that empty intervals add exact
+zeros without masks. Exact for any input with distinct generators, including two vehicles and
+collinear ones.
 """
 
 from __future__ import annotations
@@ -29,11 +36,11 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
-_BIG = 1e200  # "no bound"; finite so that 0 * (hi + lo) stays 0 (and _BIG * |p_j - p_i|^2 too)
-_PERP = np.array([1.0, -1.0])  # (y, x) * _PERP = (y, -x): cross(v, w) = v . perp(w)
-_TRIU: dict[int, NDArray[np.bool_]] = {}
-_EYE: dict[int, FloatArray] = {}
-_DIAG_INF: dict[int, FloatArray] = {}
+_BIG = 1e200  # "no bound"; finite so that 0 * (hi + lo) stays 0
+_PERP_ROWS = np.array([[1.0], [-1.0]])  # rows (y, x) * _PERP_ROWS = perp = (y, -x)
+_TRIU: dict[int, tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]] = {}
+_PER_N: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
+_TINY = 5e-324  # smallest subnormal: moves exact zeros off a bisector, changes nothing else
 
 
 class SmallRegion:
@@ -42,43 +49,57 @@ class SmallRegion:
 
     def __init__(self, poly_b: FloatArray) -> None:
         l = len(poly_b)
-        nxt = np.roll(np.arange(l), -1)
-        r0, r1 = poly_b, poly_b[nxt]
+        r0 = np.ascontiguousarray(poly_b, dtype=np.float64)
+        r1 = np.roll(r0, -1, axis=0)
+        seg = r1 - r0
         self.l = l
-        self.half = l // 2
-        self.poly_b = poly_b
-        self.seg = r1 - r0  # (l, 2)
-        # d @ offsets = (n_ij . R_k, t_ij . R_k) for d = p_j - p_i (t = perp(d), unnormalised)
-        self.offsets = np.concatenate([r0.T, np.stack([r0[:, 1], -r0[:, 0]])], axis=1)
-        # ... taken at R_k and R_k+1 from the same products, so that a vertex's side of a
-        # bisector is one number for both of its edges (crossings pair up)
-        cols = np.concatenate([np.arange(l), nxt, l + np.arange(l), l + nxt])
-        self.offsets_t = np.ascontiguousarray(self.offsets[:, cols].T)  # (4 l, 2)
-        # cross(R_k - p, seg_k) = cross(R_k, seg_k) - p @ seg_perp
-        self.cross_r_seg = r0[:, 0] * self.seg[:, 1] - r0[:, 1] * self.seg[:, 0]
-        self.seg_perp = np.stack([self.seg[:, 1], -self.seg[:, 0]])  # (2, l)
+        self.poly_b = r0
+        # rows of the vertex-offset product: [R_v; R_v+1] . d - m . d, then . t - m . t, against
+        # the columns (dx, dy, -dy, dx, 2 m . d, 2 m . t) of every pair
+        r01 = np.concatenate([r0, r1])
+        rows = np.zeros((4 * l, 6))
+        rows[: 2 * l, 0:2] = r01
+        rows[: 2 * l, 4] = -0.5
+        rows[2 * l :, 2:4] = r01
+        rows[2 * l :, 5] = -0.5
+        self.rows = rows
+        # cross(R_e - p, seg_e) = cross(R_e, seg_e) - p . perp(seg_e)
+        self.cross_r_seg = (r0[:, 0] * seg[:, 1] - r0[:, 1] * seg[:, 0])[:, None]  # (l, 1)
+        self.seg_perp = np.ascontiguousarray(np.column_stack([seg[:, 1], -seg[:, 0]]))  # (l, 2)
+        self.r2_seg = np.concatenate([2.0 * r0, seg])  # (2 l, 2)
+        centre = 0.5 * (r0.min(axis=0) + r0.max(axis=0))
+        self.centre = centre
+        self.radius = float(np.sqrt(((r0 - centre) ** 2).sum(axis=1).max()))
+        self._caps: dict[int, tuple[FloatArray, FloatArray]] = {}
+
+    def caps(self, n: int) -> tuple[FloatArray, FloatArray]:
+        """(lower, upper) caps of the stacked intervals (n + l, 1): +-_BIG for the Voronoi
+        rows, [0, 1] for the outline rows."""
+        caps = self._caps.get(n)
+        if caps is None:
+            lo = np.concatenate([np.full(n, -_BIG), np.zeros(self.l)])[:, None]
+            hi = np.concatenate([np.full(n, _BIG), np.ones(self.l)])[:, None]
+            caps = self._caps[n] = (lo, hi)
+        return caps
 
 
-def upper_mask(n: int) -> NDArray[np.bool_]:
-    """(n, n) bool, True strictly above the diagonal (cached per n)."""
-    mask = _TRIU.get(n)
-    if mask is None:
-        mask = _TRIU[n] = np.triu(np.ones((n, n), dtype=bool), k=1)
-    return mask
+def upper_pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """(i, j, pairs (K, 2)) for the K = n (n - 1) / 2 pairs i < j (cached per n)."""
+    got = _TRIU.get(n)
+    if got is None:
+        i, j = np.triu_indices(n, k=1)
+        got = _TRIU[n] = (i, j, np.column_stack([i, j]))
+    return got
 
 
-def _eye(n: int) -> FloatArray:
-    eye = _EYE.get(n)
-    if eye is None:
-        eye = _EYE[n] = np.eye(n)
-    return eye
-
-
-def _diag_inf(n: int) -> FloatArray:
-    diag = _DIAG_INF.get(n)
-    if diag is None:
-        diag = _DIAG_INF[n] = np.diag(np.full(n, np.inf))
-    return diag
+def _per_n(n: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(eye, inf on the diagonal, tie shift) for n generators (cached per n)."""
+    got = _PER_N.get(n)
+    if got is None:
+        idx = np.arange(n)
+        shift = _TINY * np.sign(idx[:, None] - idx[None, :]).astype(np.float64)
+        got = _PER_N[n] = (np.eye(n), np.diag(np.full(n, np.inf)), shift)
+    return got
 
 
 def small_cell_moments(
@@ -90,67 +111,79 @@ def small_cell_moments(
     > 0); the caller spreads ties apart and calls again otherwise."""
     n = len(pts_b)
     l = reg.l
+    eye, diag_inf, tie_shift = _per_n(n)
+    cap_lo, cap_hi = reg.caps(n)
+    px, py = pts_b.T.copy()
+    s = np.empty((6, n, n))  # per pair (b, c): dx, dy, -dy, dx, 2 m . d, 2 m . t
+    dx = np.subtract(px[None, :], px[:, None], out=s[0])  # d[b, c] = p_c - p_b
+    dy = np.subtract(py[None, :], py[:, None], out=s[1])
+    np.negative(dy, out=s[2])
+    s[3] = dx
+    sx = px[None, :] + px[:, None]  # 2 m
+    sy = py[None, :] + py[:, None]
+    np.add(sx * dx, sy * dy, out=s[4])
+    np.subtract(sy * dx, sx * dy, out=s[5])  # t = rot90(d) = (-dy, dx)
+    nn = dx * dx + dy * dy
+    min_sep2 = float((nn + diag_inf).min())
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        d = pts_b[None, :, :] - pts_b[:, None, :]  # d[i, j] = p_j - p_i
-        dx, dy = d[:, :, 0], d[:, :, 1]
-        nn = dx * dx + dy * dy
-        min_sep2 = float((nn + _diag_inf(n)).min())
-        # Voronoi edge extent: s a_ijk <= b_ijk for every k, as [k, i, j] arrays from one
-        # batched product (a = cross(p_i - p_k, p_j - p_k), 2 b = (p_i - p_k) . (p_j - p_k));
-        # reductions run over the first axis (fast in numpy)
-        d_perp = d[:, :, ::-1] * _PERP
-        ab = d @ np.concatenate([d.transpose(0, 2, 1), d_perp.transpose(0, 2, 1)], axis=2)
-        a = ab[:, :, n:] + 0.0  # + 0.0 turns -0.0 into +0.0, so b / a = -inf if a == 0 > b
-        ratio = ab[:, :, :n] / a  # 2 b / a; nan for k = i, j (a = b = 0): fmin / fmax skip it
-        # a == 0 (k on the line i j) blocks if b < 0 (k between i and j): ratio is then -inf
-        s_hi = 0.5 * np.fmin.reduce(np.where(a >= 0.0, ratio, _BIG), axis=0, initial=_BIG)
-        s_lo = 0.5 * np.fmax.reduce(np.where(a < 0.0, ratio, -_BIG), axis=0, initial=-_BIG)
-        # offsets of the outline vertices from each bisector: n_ij . (R - m_ij), t_ij . (R - m_ij)
-        sx = pts_b[None, :, 0] + pts_b[:, None, 0]  # 2 m_ij
-        sy = pts_b[None, :, 1] + pts_b[:, None, 1]
-        # rows: vertex slots, columns: pairs p = i n + j (contiguous rows, fast first-axis
-        # reductions)
-        prod = reg.offsets_t @ d.reshape(n * n, 2).T  # (4 l, N N)
-        off_n = prod[: 2 * l] - (0.5 * (dx * sx + dy * sy)).reshape(-1)  # [R_k; R_k+1]
-        off_t = prod[2 * l :] - (0.5 * (dx * sy - dy * sx)).reshape(-1)
-        d0, d1 = off_n[:l], off_n[l:]
-        e0, e1 = off_t[:l], off_t[l:]
+        # Voronoi constraints [k, i, j]: 2 b = (p_i - p_k) . (p_j - p_k), a = cross(...)
+        # (contiguous operands: a strided matmul is several times slower)
+        ext = np.matmul(np.ascontiguousarray(s[:4].reshape(2, 2, n, n).transpose(0, 2, 3, 1)),
+                        np.ascontiguousarray(s[:2].transpose(1, 0, 2)))
+        den_e = ext[1]
+        den_e += 0.0  # -0.0 -> +0.0, so num / den = -inf if den == 0 > num (blocks)
+        ratio_e = ext[0] / den_e  # nan for k = i, j (0 / 0): fmin / fmax skip it
+        # vertex offsets [v, b, c] from the bisector of (b, c) along n = d_bc and t = rot90(d_bc)
+        off = (reg.rows @ s.reshape(6, n * n)).reshape(4 * l, n, n)
+        off_n, off_t = off[: 2 * l], off[2 * l :]
+        # a point exactly on the bisector of (b, c) belongs to the lower index (b < c: offset
+        # - tiny, b > c: + tiny; antisymmetric like the offsets), so that a bisector along an
+        # outline edge is counted once: as that edge of the lower index's cell
+        off_n += tie_shift
         side = off_n >= 0.0
-        crosses = side[:l] != side[l:]
-        den = d0 - d1
-        u = d0 / den
-        s = e0 + u * (e1 - e0)  # = s nn along the unnormalised tangent
-        s_sorted = np.sort(np.where(crosses, s, _BIG), axis=0)
-        nn_s = nn + _eye(n)
-        lo = np.maximum(s_sorted[0 : 2 * reg.half : 2], np.minimum(s_lo * nn_s, _BIG).reshape(-1))
-        hi = np.minimum(s_sorted[1 : 2 * reg.half : 2],
-                        np.maximum(s_hi * nn_s, -_BIG).reshape(-1))
-        diff = np.maximum(hi - lo, 0.0)
-        length = np.add.reduce(diff, axis=0).reshape(n, n) / nn_s
-        quad = np.add.reduce(diff * (hi + lo), axis=0).reshape(n, n) / (nn_s * nn_s)
-        length = 0.5 * (length + length.T)  # the same segment seen from i and from j
-        wl = (0.5 * nn) * length
-        wq = (0.5 * nn) * quad
-        area2 = wl.sum(axis=1)
-        # sum_j wl_ij n_ij + wq_ij t_ij with n_ij = d[i, j], t_ij = perp(d[i, j])
-        mom = (wl[:, :, None] * d).sum(axis=1)
-        mq = (wq[:, :, None] * d).sum(axis=1)
-        mom[:, 0] -= mq[:, 1]
-        mom[:, 1] += mq[:, 0]
-        # region outline pieces: u in [u_lo, u_hi] on edge k is closer to i than to all j
-        # (n_ij . seg_k = -den_ij; den == 0: edge parallel to the bisector, j closer if
-        # d0 > 0). Pair (i, j) is read at [k, j, i] (d0, den change sign, u does not) so that
-        # the reductions over j run over a leading axis. Results are (l, N).
-        den3, u3 = den.reshape(l, n, n), u.reshape(l, n, n)
-        u_hi = np.minimum(np.minimum.reduce(np.where(den3 > 0.0, u3, 1.0), axis=1), 1.0)
-        u_lo = np.maximum(np.maximum.reduce(np.where(den3 < 0.0, u3, 0.0), axis=1), 0.0)
-        blocked = np.logical_or.reduce((den3 == 0.0) & (d0.reshape(l, n, n) < 0.0), axis=1)
-    du = np.where(blocked, 0.0, np.maximum(u_hi - u_lo, 0.0))  # (l, N)
-    cr = du * (reg.cross_r_seg[:, None] - reg.seg_perp.T @ pts_b.T)
-    cr_sum = cr.sum(axis=0)
-    area2 += cr_sum
-    us = np.where(du > 0.0, u_lo + u_hi, 0.0)
-    mom += 2.0 * (cr.T @ reg.poly_b - cr_sum[:, None] * pts_b) + (cr * us).T @ reg.seg
-    mass: FloatArray = 0.5 * area2
-    moment: FloatArray = mom / 6.0
-    return mass, moment, length * np.sqrt(nn), min_sep2
+        g0 = off_n[:l]
+        den_v = g0 - off_n[l:]
+        den_v += 0.0
+        u = g0 / den_v
+        # stacked "x den <= num" constraints, reduced over the leading axis:
+        # [k, i, j] Voronoi edge extent (x = 2 s) and [j, e, i] region edge e for owner i
+        # (u (g0 - g1) <= g0 for g = off_n of the pair (j, i): R(u) not on j's side)
+        ratio = np.concatenate([ratio_e, u.transpose(1, 0, 2)], axis=1)
+        upper = np.concatenate([den_e, den_v.transpose(1, 0, 2)], axis=1) >= 0.0
+        hi = np.fmin.reduce(np.where(upper, ratio, _BIG), axis=0, initial=_BIG)
+        lo = np.fmax.reduce(np.where(upper, -_BIG, ratio), axis=0, initial=-_BIG)
+        lo = np.maximum(lo, cap_lo)
+        hi = np.maximum(np.minimum(hi, cap_hi), lo)  # finite, hi >= lo: empty -> width 0
+        # in-region part of each Voronoi edge, in r = |d|^2 s: the line enters the region at
+        # crossings with sign +1 and leaves at -1, so its length in [lo, hi] is
+        # sum sign (hi - clip(r, lo, hi)) (no sorting); bounds clamped to the region's reach
+        e0 = off_t[:l]
+        r = e0 + u * (off_t[l:] - e0)  # nan / inf where there is no crossing (sign 0)
+        sign = np.subtract(side[l:], side[:l], dtype=np.float64)
+        half_nn = 0.5 * nn
+        root_nn = np.sqrt(nn)
+        # |r| <= |d| |R - m| <= |d| (radius + sqrt(2) max |p - centre|_inf): no crossing beyond
+        reach = root_nn * (reg.radius + 1.5 * float(np.abs(pts_b - reg.centre).max()))
+        r_lo = np.maximum(lo[:n] * half_nn, -reach)
+        r_hi = np.minimum(hi[:n] * half_nn, reach)
+        c = np.fmin(np.fmax(r, r_lo), r_hi)
+        ws = sign * (r_hi - c)
+        len_r = np.add.reduce(ws, axis=0)  # (N, N): |d|^2 (length in s)
+        quad_r = np.add.reduce(ws * (r_hi + c), axis=0)
+        wq = quad_r / (nn + eye)
+        edge_len = len_r / (root_nn + eye)
+    # bisector pieces of cell i about p_i: sum_j 0.5 (len_r d_ij + quad_r / nn t_ij)
+    area2 = np.add.reduce(len_r, axis=1)
+    mom_x = np.add.reduce(len_r * dx - wq * dy, axis=1)
+    mom_y = np.add.reduce(len_r * dy + wq * dx, axis=1)
+    # region outline pieces of cell i: u in [u_lo, u_hi] on edge e
+    du = hi[n:] - lo[n:]  # (l, N)
+    cr = du * (reg.cross_r_seg - reg.seg_perp @ pts_b.T)  # du cross(R_e - p_i, seg_e)
+    cr_sum = np.add.reduce(cr, axis=0)
+    z = np.concatenate([cr, cr * (hi[n:] + lo[n:])])  # (2 l, N)
+    mom6 = z.T @ reg.r2_seg - (2.0 * cr_sum)[:, None] * pts_b
+    mom6[:, 0] += 0.5 * mom_x
+    mom6[:, 1] += 0.5 * mom_y
+    mass: FloatArray = 0.25 * area2 + 0.5 * cr_sum
+    moment: FloatArray = mom6 / 6.0
+    return mass, moment, edge_len, min_sep2

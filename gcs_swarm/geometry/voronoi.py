@@ -29,7 +29,7 @@ from gcs_swarm.geometry.moments import cell_moments
 from gcs_swarm.geometry.pairs import SMALL_N, EdgeSet, voronoi_edges
 from gcs_swarm.geometry.quadrature import Density, polygon_mass_centroid, ring_moments
 from gcs_swarm.geometry.region import PlanarRegion
-from gcs_swarm.geometry.small import SmallRegion, small_cell_moments, upper_mask
+from gcs_swarm.geometry.small import SmallRegion, small_cell_moments, upper_pairs
 from gcs_swarm.geometry.ties import break_ties, tie_tol_m
 
 FloatArray = NDArray[np.float64]
@@ -171,7 +171,8 @@ def partition_swarm(
     min_len = 1e-9 * region.scale_m
     if n <= SMALL_N:
         pts_b, mass, moment, edge_len = _small_moments(region, pts_b)
-        pairs = np.argwhere((edge_len > min_len) & upper_mask(n))
+        i_up, j_up, ij_up = upper_pairs(n)
+        pairs = ij_up[edge_len[i_up, j_up] > min_len]
     else:
         pts_b, edges = _edges_without_ties(region, pts_b)
         mass, moment, shared = cell_moments(poly, pts_b, edges, min_len)
