@@ -38,7 +38,7 @@ FloatArray = NDArray[np.float64]
 
 _BIG = 1e200  # "no bound"; finite so that 0 * (hi + lo) stays 0
 _PERP_ROWS = np.array([[1.0], [-1.0]])  # rows (y, x) * _PERP_ROWS = perp = (y, -x)
-_TRIU: dict[int, tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]] = {}
+_TRIU: dict[int, tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
 _PER_N: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
 _TINY = 5e-324  # smallest subnormal: moves exact zeros off a bisector, changes nothing else
 
@@ -67,9 +67,6 @@ class SmallRegion:
         self.cross_r_seg = (r0[:, 0] * seg[:, 1] - r0[:, 1] * seg[:, 0])[:, None]  # (l, 1)
         self.seg_perp = np.ascontiguousarray(np.column_stack([seg[:, 1], -seg[:, 0]]))  # (l, 2)
         self.r2_seg = np.concatenate([2.0 * r0, seg])  # (2 l, 2)
-        centre = 0.5 * (r0.min(axis=0) + r0.max(axis=0))
-        self.centre = centre
-        self.radius = float(np.sqrt(((r0 - centre) ** 2).sum(axis=1).max()))
         self._caps: dict[int, tuple[FloatArray, FloatArray]] = {}
 
     def caps(self, n: int) -> tuple[FloatArray, FloatArray]:
@@ -83,12 +80,13 @@ class SmallRegion:
         return caps
 
 
-def upper_pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
-    """(i, j, pairs (K, 2)) for the K = n (n - 1) / 2 pairs i < j (cached per n)."""
+def upper_pairs(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(flat indices i n + j (K,), pairs (K, 2)) of the K = n (n - 1) / 2 pairs i < j of an
+    (n, n) array (cached per n)."""
     got = _TRIU.get(n)
     if got is None:
         i, j = np.triu_indices(n, k=1)
-        got = _TRIU[n] = (i, j, np.column_stack([i, j]))
+        got = _TRIU[n] = (i * n + j, np.column_stack([i, j]))
     return got
 
 
@@ -127,9 +125,11 @@ def small_cell_moments(
     min_sep2 = float((nn + diag_inf).min())
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         # Voronoi constraints [k, i, j]: 2 b = (p_i - p_k) . (p_j - p_k), a = cross(...)
-        # (contiguous operands: a strided matmul is several times slower)
-        ext = np.matmul(np.ascontiguousarray(s[:4].reshape(2, 2, n, n).transpose(0, 2, 3, 1)),
-                        np.ascontiguousarray(s[:2].transpose(1, 0, 2)))
+        # rows [b, blk, c] = (dx, dy) and (-dy, dx) of pair (b, c), contiguous (a strided matmul
+        # is several times slower); the same array sums the bisector moments below
+        d_rows = np.ascontiguousarray(s[:4].reshape(2, 2, n, n).transpose(2, 0, 3, 1))
+        d_cols = np.ascontiguousarray(s[:2].transpose(1, 0, 2))  # [k, (dx, dy), j]
+        ext = np.matmul(d_rows.transpose(1, 0, 2, 3), d_cols)
         den_e = ext[1]
         den_e += 0.0  # -0.0 -> +0.0, so num / den = -inf if den == 0 > num (blocks)
         ratio_e = ext[0] / den_e  # nan for k = i, j (0 / 0): fmin / fmax skip it
@@ -161,9 +161,8 @@ def small_cell_moments(
         r = e0 + u * (off_t[l:] - e0)  # nan / inf where there is no crossing (sign 0)
         sign = np.subtract(side[l:], side[:l], dtype=np.float64)
         half_nn = 0.5 * nn
-        root_nn = np.sqrt(nn)
-        # |r| <= |d| |R - m| <= |d| (radius + sqrt(2) max |p - centre|_inf): no crossing beyond
-        reach = root_nn * (reg.radius + 1.5 * float(np.abs(pts_b - reg.centre).max()))
+        # every crossing lies between the tangent offsets of its edge's ends: none beyond reach
+        reach = np.fmax.reduce(np.abs(off_t), axis=0)
         r_lo = np.maximum(lo[:n] * half_nn, -reach)
         r_hi = np.minimum(hi[:n] * half_nn, reach)
         c = np.fmin(np.fmax(r, r_lo), r_hi)
@@ -171,19 +170,17 @@ def small_cell_moments(
         len_r = np.add.reduce(ws, axis=0)  # (N, N): |d|^2 (length in s)
         quad_r = np.add.reduce(ws * (r_hi + c), axis=0)
         wq = quad_r / (nn + eye)
-        edge_len = len_r / (root_nn + eye)
+        edge_len = len_r / (np.sqrt(nn) + eye)
     # bisector pieces of cell i about p_i: sum_j 0.5 (len_r d_ij + quad_r / nn t_ij)
     area2 = np.add.reduce(len_r, axis=1)
-    mom_x = np.add.reduce(len_r * dx - wq * dy, axis=1)
-    mom_y = np.add.reduce(len_r * dy + wq * dx, axis=1)
+    mom_vor = np.matmul(np.concatenate([len_r, wq], axis=1)[:, None, :],
+                        d_rows.reshape(n, 2 * n, 2))[:, 0, :]
     # region outline pieces of cell i: u in [u_lo, u_hi] on edge e
     du = hi[n:] - lo[n:]  # (l, N)
     cr = du * (reg.cross_r_seg - reg.seg_perp @ pts_b.T)  # du cross(R_e - p_i, seg_e)
     cr_sum = np.add.reduce(cr, axis=0)
     z = np.concatenate([cr, cr * (hi[n:] + lo[n:])])  # (2 l, N)
-    mom6 = z.T @ reg.r2_seg - (2.0 * cr_sum)[:, None] * pts_b
-    mom6[:, 0] += 0.5 * mom_x
-    mom6[:, 1] += 0.5 * mom_y
+    mom6 = z.T @ reg.r2_seg + 0.5 * mom_vor - (2.0 * cr_sum)[:, None] * pts_b
     mass: FloatArray = 0.25 * area2 + 0.5 * cr_sum
     moment: FloatArray = mom6 / 6.0
     return mass, moment, edge_len, min_sep2

@@ -133,6 +133,8 @@ def _finish(
 ) -> tuple[FloatArray, FloatArray]:
     """Centroids from masses and moments about the generators pts_b; empty cells get mass 0
     and the region point nearest to their generator."""
+    if float(mass.min()) > EMPTY_MASS_REL * region.area_m2:  # the usual case: no empty cell
+        return mass, pts_b + moment / mass[:, None]
     empty = mass <= EMPTY_MASS_REL * region.area_m2
     with np.errstate(divide="ignore", invalid="ignore"):
         centroid = pts_b + moment / mass[:, None]
@@ -171,8 +173,8 @@ def partition_swarm(
     min_len = 1e-9 * region.scale_m
     if n <= SMALL_N:
         pts_b, mass, moment, edge_len = _small_moments(region, pts_b)
-        i_up, j_up, ij_up = upper_pairs(n)
-        pairs = ij_up[edge_len[i_up, j_up] > min_len]
+        flat_up, ij_up = upper_pairs(n)
+        pairs = ij_up[edge_len.take(flat_up) > min_len]
     else:
         pts_b, edges = _edges_without_ties(region, pts_b)
         mass, moment, shared = cell_moments(poly, pts_b, edges, min_len)
