@@ -17,7 +17,7 @@ from gcs_swarm.mission.domain import SurveyTask
 from gcs_swarm.mission.loader import load_mission
 from gcs_swarm.output.files import read_trajectory
 from gcs_swarm.output.metrics import survey_coverage_fraction
-from gcs_swarm.survey.planner import plan_survey
+from gcs_swarm.survey.mission_plan import plan_for_mission
 
 EXAMPLES = Path(__file__).parents[1] / "missions" / "examples"
 GRID_M = 0.1
@@ -81,7 +81,7 @@ def check_survey_flight(mission_path: Path, out: Path, summary: dict,
     assert summary["coverage_fraction"] == pytest.approx(coverage, abs=1e-6)
     # after the join (F(0) reached: the vehicles are inside F(0)'s outline, at altitude),
     # no sample over a keep-out
-    f0 = shapely.Polygon(plan_survey(task, mission.vehicles.count).region0.vertices_m[:, :2])
+    f0 = shapely.Polygon(plan_for_mission(mission).region0.vertices_m[:, :2])
     joined_at = min(t[(vehicle == v) & shapely.contains_xy(f0.buffer(0.5), pos[:, 0],
                                                            pos[:, 1])].min()
                     for v in np.unique(vehicle))

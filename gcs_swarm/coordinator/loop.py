@@ -102,10 +102,11 @@ class ControlLoop:
         self.mission = mission
         self.replanner: SurveyReplanner | None = None
         if motion is None and isinstance(mission.task, SurveyTask):
-            from gcs_swarm.survey.planner import plan_survey  # shapely planning: load on use
+            # shapely planning: load on use
+            from gcs_swarm.survey.mission_plan import plan_for_mission
             from gcs_swarm.survey.replanner import worker_process
 
-            plan = plan_survey(mission.task, mission.vehicles.count)
+            plan = plan_for_mission(mission)
             self.replanner = SurveyReplanner(
                 plan, replan_executor if replan_executor is not None else worker_process())
             motion = self.replanner.motion

@@ -136,10 +136,10 @@ def simulate(
     motion: RegionMotion
     if isinstance(mission.task, SurveyTask):
         # shapely planning: load on use
-        from gcs_swarm.survey.planner import plan_survey
+        from gcs_swarm.survey.mission_plan import plan_for_mission
         from gcs_swarm.survey.replanner import SurveyReplanner
 
-        replanner = SurveyReplanner(plan_survey(mission.task, n))  # re-plans in the same tick
+        replanner = SurveyReplanner(plan_for_mission(mission))  # re-plans in the same tick
         motion = replanner.motion
     else:
         motion = motion_for(mission.task, n_vehicles=n)

@@ -21,7 +21,8 @@ from shapely.geometry import Polygon
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_COMPLETED, MissionError
 from gcs_swarm.mission.domain import Mission, Origin, SurveyTask
 from gcs_swarm.survey.energy import estimate_energy
-from gcs_swarm.survey.planner import SurveyPlan, plan_survey
+from gcs_swarm.survey.mission_plan import plan_for_mission
+from gcs_swarm.survey.planner import SurveyPlan
 
 # PX4 SITL's default home (Zurich), used to place a local-frame mission on the map
 SITL_ORIGIN = Origin(lat_deg=47.397742, lon_deg=8.545594, alt_m=488.0)
@@ -118,7 +119,7 @@ def plan_mission(mission: Mission, out_dir: str, console: Console) -> int:
         raise MissionError(mission.source, None, "task",
                            f"`plan` needs a survey task, not a {type(task).__name__}")
     starts = np.asarray(mission.vehicles.initial_positions_m)
-    plan = plan_survey(task, mission.vehicles.count, start_near_m=starts[:, :2].mean(axis=0))
+    plan = plan_for_mission(mission)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     draw_plan(plan, starts, out / "plan.png", mission.name)
