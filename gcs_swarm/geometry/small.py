@@ -5,28 +5,31 @@ vehicles costs a few dozen numpy calls and no Delaunay triangulation:
 
 - the Voronoi edge of (i, j) is the part of their bisector q = m_ij + s t_ij
   (t_ij = rot90(p_j - p_i), unnormalised) that satisfies every constraint k (closer to i than
-  to k); its in-region parts come from the sorted crossings with the region outline;
+  to k); its in-region length is a signed sum over the bisector's crossings with the region
+  outline (+1 where it enters, -1 where it leaves, each clipped to the edge's extent), so
+  non-convex regions need no sorting;
 - the part of region edge e that belongs to cell i is the interval of u in [0, 1] where
   R_e + u (R_e+1 - R_e) is closer to i than to every j (one interval: a line meets a convex
   Voronoi cell once).
 
 Both kinds of interval are "x den <= num for every constraint", so they are cut by one pair of
-reductions over one stacked array. Speed (numpy per-call overhead is the cost at n ~ 10): all
-the products come from one batched matmul, rows [p_k - p_b ..., R_v - p_b ...] times columns
-[p_c - p_b ..., perp(p_c - p_b) ...] for every b:
+reductions over one stacked array. Speed: at n ~ 10 the cost is numpy's per-call overhead
+(about 1 us a call, several times more for broadcast or strided operands), so the kernel is
+~60 calls on contiguous arrays, and reductions run over the leading axis (several times faster
+than over a trailing one). Products come from two matmuls:
 
-- [k, i, j]: 2 b = (p_i - p_k) . (p_j - p_k) and a = cross(p_i - p_k, p_j - p_k), the Voronoi
-  constraint 2 s a <= 2 b of pair (i, j) by generator k (exact zeros for k = i, j);
-- [b, v, c]: (R_v - p_b) . d_bc and (R_v - p_b) . perp(d_bc), the offsets of outline vertex v
-  from the bisector of (b, c) along its normal and tangent (taken relative to p_b, so that
-  near-coincident generators keep their relative precision). Vertices R_v and R_v+1 are both
-  rows, so a vertex's side of a bisector is one number for both of its edges (crossings pair
-  up), and the pair (i, j) is read at [j, e, i] for the outline edges, so every reduction runs
-  over the leading axis (several times faster in numpy than over a short trailing one).
+- [blk, k, i, j]: 2 b = (p_i - p_k) . (p_j - p_k) and a = cross(p_i - p_k, p_j - p_k), the
+  Voronoi constraint 2 s a <= 2 b of pair (i, j) by generator k (exact zeros for k = i, j);
+- [v, b, c]: (R_v - m_bc) . d_bc and (R_v - m_bc) . t_bc, the offsets of outline vertex v from
+  the bisector of (b, c) (from the differences d and midpoints m, so that near-coincident
+  generators keep their relative precision). Vertices R_v and R_v+1 are both rows, so a
+  vertex's side of a bisector is one number for both of its edges (crossings pair up); the
+  outline-edge constraints read the pair (i, j) at [j, e, i], moved to a leading j axis.
 
-Unused interval ends are a large finite number (not inf) so that empty intervals add exact
-zeros without masks. Exact for any input with distinct generators, including two vehicles and
-collinear ones.
+Ties: a point exactly on the bisector of (i, j) belongs to the lower index (a subnormal shift
+of the offsets), so a bisector that runs along an outline edge is counted once. Unused interval
+ends are a large finite number (not inf) so that empty intervals add exact zeros without
+masks. Exact for any input with distinct generators, including two vehicles and collinear ones.
 """
 
 from __future__ import annotations
@@ -37,7 +40,6 @@ from numpy.typing import NDArray
 FloatArray = NDArray[np.float64]
 
 _BIG = 1e200  # "no bound"; finite so that 0 * (hi + lo) stays 0
-_PERP_ROWS = np.array([[1.0], [-1.0]])  # rows (y, x) * _PERP_ROWS = perp = (y, -x)
 _TRIU: dict[int, tuple[NDArray[np.intp], NDArray[np.intp]]] = {}
 _PER_N: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = {}
 _TINY = 5e-324  # smallest subnormal: moves exact zeros off a bisector, changes nothing else
