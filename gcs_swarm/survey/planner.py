@@ -20,6 +20,7 @@ north, 90 = east), taken modulo 180.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,15 @@ from shapely.ops import unary_union
 from gcs_swarm.coverage.motion import TrapezoidProfile, WaypointPath
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.mission.domain import SurveyTask
-from gcs_swarm.survey.cells import TrackFrame, cell_lanes, decompose, polygons_of, region_of
+from gcs_swarm.survey.cells import (
+    Cell,
+    TrackFrame,
+    cell_lanes,
+    decompose,
+    polygons_of,
+    region_of,
+    tally_lanes,
+)
 from gcs_swarm.survey.clipped import ClippedPath
 from gcs_swarm.survey.routing import Router
 
@@ -131,13 +140,16 @@ def _rectangle(centre_m: FloatArray, frame: TrackFrame, width_m: float, depth_m:
 
 
 def _track_lanes(target: BaseGeometry, frame: TrackFrame, width_m: float,
-                 depth_m: float, reach_m: float = 0.0) -> list[list[FloatArray]]:
+                 depth_m: float, reach_m: float = 0.0,
+                 cells: list[Cell] | None = None) -> list[list[FloatArray]]:
     """Per boustrophedon cell, its lanes in the track frame (sorted across-track).
 
-    Lanes may run past a slanted edge by up to ``reach_m`` (see `cell_lanes`).
+    Lanes may run past a slanted edge by up to ``reach_m`` (see `cell_lanes`). ``cells``:
+    ``decompose(frame.to_track(target))`` when the caller has it already.
     """
-    return [cell_lanes(c, width_m, depth_m, reach_m=reach_m)
-            for c in decompose(frame.to_track(target))]
+    if cells is None:
+        cells = decompose(frame.to_track(target))
+    return [cell_lanes(c, width_m, depth_m, reach_m=reach_m) for c in cells]
 
 
 def _pull_inside(lane: FloatArray, region: BaseGeometry) -> FloatArray:
@@ -222,7 +234,9 @@ def _polyline_length(pts: FloatArray) -> float:
 
 def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg: float,
            start_near_m: FloatArray | None, start_s: float, prefix_m: FloatArray | None,
-           router: Router) -> SurveyPlan:
+           router: Router, cells_track: list[Cell] | None = None) -> SurveyPlan:
+    """The plan along ``heading_deg``; ``cells_track``: the target's `decompose` along it,
+    when the caller has it already."""
     frame = TrackFrame(heading_deg)
     width = swath_width_m(task, n_vehicles)
     depth = task.footprint_width_m / 2.0
@@ -230,7 +244,8 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
     # router can join them (the field grown by a quarter footprint, keep-outs left out)
     reach = _transit_area(task, depth)
     cells = [[_pull_inside(frame.to_enu_pts(lane), reach) for lane in lanes]
-             for lanes in _track_lanes(target, frame, width, depth, reach_m=LANE_REACH * depth)
+             for lanes in _track_lanes(target, frame, width, depth, reach_m=LANE_REACH * depth,
+                                       cells=cells_track)
              if lanes]
     # every start (cell, end, direction): the shortest whole path wins; from a given point
     # the transit to the first lane counts too
@@ -284,19 +299,55 @@ def candidate_headings_deg(field_m: ArrayLike) -> list[float]:
 def best_heading_deg(task: SurveyTask, n_vehicles: int, target: BaseGeometry,
                      router: Router, start_near_m: FloatArray | None = None) -> float:
     """Fields2Cover-style brute force: fewest lanes (turns), then the shortest path."""
+    return _auto_plan(task, n_vehicles, target, router, start_near_m, 0.0).heading_deg
+
+
+def _auto_plan(task: SurveyTask, n_vehicles: int, target: BaseGeometry, router: Router,
+               start_near_m: FloatArray | None, start_s: float) -> SurveyPlan:
+    """The plan `best_heading_deg` picks: of the (at most) _ROUTED_CANDIDATES headings with
+    the fewest lanes and then the least lane length, the one whose whole path is shortest.
+
+    Every candidate heading is scored by the sweep (`tally_lanes`); `decompose` is asked
+    only where the sweep is not sure, and for the headings whose place among the finalists
+    the sweep's tolerance leaves open, so the finalists are those exact scores give.
+    """
     width = swath_width_m(task, n_vehicles)
     depth = task.footprint_width_m / 2.0
-    scored = []
+    cells: dict[float, list[Cell]] = {}  # heading -> decompose, exact, shared with _build
+    # heading -> (lanes, least and most lane length (m)); least = most once exact
+    scores: dict[float, tuple[int, float, float]] = {}
+
+    def exact(h: float) -> None:
+        cells[h] = decompose(TrackFrame(h).to_track(target))
+        lanes = _track_lanes(target, TrackFrame(h), width, depth, cells=cells[h])
+        swath = sum(float(np.linalg.norm(lane[1] - lane[0])) for c in lanes for lane in c)
+        scores[h] = (sum(len(c) for c in lanes), swath, swath)
+
     for h in candidate_headings_deg(task.field_m):
-        cells = _track_lanes(target, TrackFrame(h), width, depth)
-        count = sum(len(c) for c in cells)
-        swath = sum(float(np.linalg.norm(lane[1] - lane[0])) for c in cells for lane in c)
-        scored.append((count, swath, h))
-    fewest = min(s[0] for s in scored)
-    finalists = sorted(s for s in scored if s[0] == fewest)[:_ROUTED_CANDIDATES]
-    plans = [_build(task, target, n_vehicles, h, start_near_m, 0.0, None, router)
-             for _, _, h in finalists]
-    return min(plans, key=lambda p: (p.turn_count, p.path_length_m)).heading_deg
+        tally = tally_lanes(TrackFrame(h).to_track(target), width, depth)
+        if tally.sure:
+            scores[h] = (tally.count, tally.swath_m - tally.tol_m, tally.swath_m + tally.tol_m)
+        else:
+            exact(h)
+    fewest = min(s[0] for s in scores.values())
+    group = [h for h, s in scores.items() if s[0] == fewest]
+    while True:
+        # the finalists are among those that may beat the _ROUTED_CANDIDATES-th best
+        most = sorted(scores[h][2] for h in group)
+        bar = most[_ROUTED_CANDIDATES - 1] if len(most) >= _ROUTED_CANDIDATES else np.inf
+        near = sorted((h for h in group if scores[h][1] <= bar), key=lambda h: scores[h][1])
+        # their order is settled where no two tolerance bands overlap
+        settled = len(near) <= _ROUTED_CANDIDATES and all(
+            scores[a][2] < scores[b][1] for a, b in itertools.pairwise(near))
+        vague = [h for h in near if h not in cells]
+        if settled or not vague:
+            break
+        for h in vague:
+            exact(h)
+    finalists = sorted((scores[h][1], h) for h in near)[:_ROUTED_CANDIDATES]
+    plans = [_build(task, target, n_vehicles, h, start_near_m, start_s, None, router,
+                    cells.get(h)) for _, h in finalists]
+    return min(plans, key=lambda p: (p.turn_count, p.path_length_m))
 
 
 def plan_survey(task: SurveyTask, n_vehicles: int, *,
@@ -311,10 +362,9 @@ def plan_survey(task: SurveyTask, n_vehicles: int, *,
     target = target_region(task)
     router = Router(transit_region(task))
     near = None if start_near_m is None else np.asarray(start_near_m, dtype=float)
-    heading = task.lane_heading_deg
-    if heading is None:
-        heading = best_heading_deg(task, n_vehicles, target, router, near)
-    return _build(task, target, n_vehicles, heading, near, start_s, None, router)
+    if task.lane_heading_deg is None:  # the winner is built already, with these arguments
+        return _auto_plan(task, n_vehicles, target, router, near, start_s)
+    return _build(task, target, n_vehicles, task.lane_heading_deg, near, start_s, None, router)
 
 
 _Segment = tuple[FloatArray, FloatArray, float, TrapezoidProfile]
