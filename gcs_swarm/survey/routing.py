@@ -13,40 +13,59 @@ import heapq
 import numpy as np
 import shapely
 from numpy.typing import NDArray
-from shapely.geometry import LineString, Point
+from shapely.geometry import Point
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import nearest_points
-from shapely.prepared import PreparedGeometry, prep
 
 FloatArray = NDArray[np.float64]
 
 
 class Router:
-    """Shortest paths inside ``region`` (ENU metres) between arbitrary points."""
+    """Shortest paths inside ``region`` (ENU metres) between arbitrary points.
+
+    Paths are remembered: a plan's candidate lane orders ask for the same transits again.
+    """
 
     def __init__(self, region: BaseGeometry, tol_m: float = 1e-6) -> None:
         self._region = region
-        self._inside: PreparedGeometry = prep(region.buffer(tol_m))
+        self._inside = region.buffer(tol_m)
+        shapely.prepare(self._inside)
         verts = shapely.get_coordinates(region.boundary)
         self._verts = np.unique(np.round(verts, 9), axis=0) if len(verts) else np.zeros((0, 2))
         n = len(self._verts)
         self._adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
-        for i in range(n):
-            for j in range(i + 1, n):
-                if self._visible(self._verts[i], self._verts[j]):
-                    d = float(np.linalg.norm(self._verts[j] - self._verts[i]))
-                    self._adj[i].append((j, d))
-                    self._adj[j].append((i, d))
+        i, j = np.triu_indices(n, k=1)
+        seen = self._visible_many(self._verts[i], self._verts[j])
+        for a, b in zip(i[seen].tolist(), j[seen].tolist(), strict=True):  # i, then j ascending
+            d = float(np.linalg.norm(self._verts[b] - self._verts[a]))
+            self._adj[a].append((b, d))
+            self._adj[b].append((a, d))
+        self._paths: dict[bytes, FloatArray] = {}
+        self._links: dict[bytes, list[tuple[int, float]]] = {}
+
+    def _visible_many(self, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
+        """(m,) whether each segment a[k] -> b[k] ((m, 2) each) stays inside the region."""
+        # points np.allclose(a, b) calls equal are joined by a step of (near) nothing
+        out = np.all(np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b), axis=-1)
+        far = np.flatnonzero(~out)
+        if len(far):
+            lines = shapely.linestrings(np.stack([a[far], b[far]], axis=1))
+            out[far] = shapely.covers(self._inside, lines)
+        return out
 
     def _visible(self, a: FloatArray, b: FloatArray) -> bool:
-        if np.allclose(a, b):
-            return True
-        return bool(self._inside.covers(LineString([a, b])))
+        return bool(self._visible_many(a[None, :], b[None, :])[0])
 
     def path(self, start_m: FloatArray, goal_m: FloatArray) -> FloatArray:
         """(k, 2) polyline from start to goal inside the region (both ends included)."""
         start = np.asarray(start_m, dtype=float)
         goal = np.asarray(goal_m, dtype=float)
+        key = start.tobytes() + goal.tobytes()
+        if key not in self._paths:
+            self._paths[key] = self._path(start, goal)
+        return self._paths[key].copy()
+
+    def _path(self, start: FloatArray, goal: FloatArray) -> FloatArray:
         if self._visible(start, goal):
             return np.array([start, goal])
         # an end just outside the region (a lane run past a slanted edge) joins the route at
@@ -58,10 +77,19 @@ class Router:
         return self._route(start, goal)
 
     def _nearest_inside(self, pt: FloatArray) -> FloatArray:
-        if self._inside.contains(Point(pt)) or self._region.is_empty:
+        if shapely.contains(self._inside, Point(pt)) or self._region.is_empty:
             return pt
         near, _ = nearest_points(self._region, Point(pt))
         return np.asarray(near.coords[0], dtype=float)
+
+    def _links_of(self, pt: FloatArray) -> list[tuple[int, float]]:
+        """(vertex, distance m) of every region vertex seen from pt, vertices ascending."""
+        key = pt.tobytes()
+        if key not in self._links:
+            seen = self._visible_many(np.broadcast_to(pt, self._verts.shape), self._verts)
+            self._links[key] = [(i, float(np.linalg.norm(self._verts[i] - pt)))
+                                for i in np.flatnonzero(seen).tolist()]
+        return self._links[key]
 
     def _route(self, start: FloatArray, goal: FloatArray) -> FloatArray:
         """Dijkstra on the visibility graph between two points inside the region."""
@@ -70,12 +98,8 @@ class Router:
         n = len(self._verts)
         s_idx, g_idx = n, n + 1
         pts = np.vstack([self._verts, start, goal]) if n else np.array([start, goal])
-        links: dict[int, list[tuple[int, float]]] = {s_idx: [], g_idx: []}
-        for k in (s_idx, g_idx):
-            for i in range(n):
-                if self._visible(pts[k], self._verts[i]):
-                    d = float(np.linalg.norm(self._verts[i] - pts[k]))
-                    links[k].append((i, d))
+        links: dict[int, list[tuple[int, float]]] = {
+            s_idx: self._links_of(pts[s_idx]), g_idx: self._links_of(pts[g_idx])}
         goal_links = dict(links[g_idx])
         dist = {s_idx: 0.0}
         prev: dict[int, int] = {}
