@@ -32,9 +32,8 @@ Level = Literal["info", "warning", "error"]
 PartitionFn = Callable[[PlanarRegion, FloatArray], Partition]
 
 FENCE_MARGIN_M = 10.0
-#: Approaching another vehicle stops at this multiple of d_c, not at d_c: a vehicle's
-#: velocity lags its setpoint (about 0.3 s for PX4's default tuning), so a pair stopped at
-#: exactly d_c coasts on inside it.
+#: The safety layer stops a pair closing in at this multiple of d_c: a margin for what its
+#: braking model (`safety.separation_guard`) does not capture.
 SEPARATION_STOP_FACTOR = 1.5
 #: In the position form, how far ahead of the vehicle the target may be (m per m/s of u_max):
 #: a carrot, so a far centroid does not make the autopilot sprint past u_max.
@@ -122,7 +121,6 @@ class ControlLoop:
             max_speed_m_s=mission.vehicles.max_speed_m_s,
             fence=mission_fence(mission, self.motion),
             stop_distance_m=SEPARATION_STOP_FACTOR * d_c,
-            slow_distance_m=max(3.0 * d_c, SEPARATION_STOP_FACTOR * d_c + 1.0),
         )
         self.form: SetpointForm = form if form is not None else mission.control.setpoint
         self._partition = partition

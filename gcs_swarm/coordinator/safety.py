@@ -3,9 +3,9 @@
 Order of `SafetyLayer.apply`: minimum-separation guard, geofence, then the speed clamp to
 u_max last, so the final command never exceeds u_max whatever the other stages did.
 
-- Separation: for each pair closer than ``slow_distance_m``, each vehicle's velocity component
-  *towards* the other is scaled down linearly, to zero at ``stop_distance_m`` (moving apart is
-  never limited).
+- Separation: for each pair closer than the guard distance, each vehicle's velocity component
+  *towards* the other is cut to what the pair can still stop from before ``stop_distance_m``,
+  given a reaction delay and a braking deceleration (moving apart is never limited).
 - Geofence (box or cylinder): the velocity component towards a wall is limited to
   ``gain_1_s * distance_to_wall``, so a vehicle brakes smoothly to the wall and one outside it
   is pushed back in.
@@ -91,34 +91,64 @@ class CylinderFence:
 Geofence = BoxFence | CylinderFence
 
 
-def separation_guard(
-    pos_m: ArrayLike, vel_m_s: ArrayLike, stop_distance_m: float, slow_distance_m: float
-) -> tuple[FloatArray, NDArray[np.int64]]:
-    """Scale down each vehicle's velocity component towards too-close neighbours.
+#: Braking model of the separation guard: a vehicle follows a new velocity setpoint after
+#: about REACT_S (telemetry age, one control tick, the autopilot's velocity loop) and then
+#: decelerates at BRAKE_ACCEL_M_S2 (below PX4's MPC_ACC_HOR default of 3 m/s^2).
+BRAKE_ACCEL_M_S2 = 2.0
+REACT_S = 0.3
 
+
+def stoppable_speed_m_s(gap_m: ArrayLike, accel_m_s2: float = BRAKE_ACCEL_M_S2,
+                        react_s: float = REACT_S) -> FloatArray:
+    """The closing speed from which a pair still stops within ``gap_m`` (m): v with
+    v react + v^2 / (2 accel) = gap, m/s (0 for no gap)."""
+    gap = np.maximum(np.asarray(gap_m, dtype=float), 0.0)
+    return np.asarray(accel_m_s2 * (np.sqrt(react_s**2 + 2.0 * gap / accel_m_s2) - react_s))
+
+
+def guard_distance_m(stop_distance_m: float, max_speed_m_s: float,
+                     accel_m_s2: float = BRAKE_ACCEL_M_S2, react_s: float = REACT_S) -> float:
+    """How far out the guard must look: the stop distance plus what a vehicle at u_max
+    needs to stop (react, then brake), m."""
+    v = max_speed_m_s
+    return stop_distance_m + v * react_s + v * v / (2.0 * accel_m_s2)
+
+
+def separation_guard(
+    pos_m: ArrayLike, vel_m_s: ArrayLike, stop_distance_m: float, guard_distance_m: float,
+    accel_m_s2: float = BRAKE_ACCEL_M_S2, react_s: float = REACT_S,
+) -> tuple[FloatArray, NDArray[np.int64]]:
+    """Limit the velocity commands of vehicles closing in on each other.
+
+    For each pair closer than ``guard_distance_m`` the closing speed it may command is the one
+    it can still stop from before ``stop_distance_m`` (`stoppable_speed_m_s`); each vehicle's
+    component towards the other is cut to half of it (moving apart is never limited). The
+    braking curve, not a fixed slow-down band, is what keeps a vehicle whose velocity lags
+    its setpoint from coasting inside the stop distance.
     Returns (limited velocities (N, 3) m/s, indices of vehicles that were limited).
-    Within ``stop_distance_m`` the approach component is removed entirely.
     """
     pos = np.asarray(pos_m, dtype=float)
     vel = np.array(vel_m_s, dtype=float)
     if len(pos) < 2:
         return vel, np.empty(0, dtype=np.int64)
-    pairs = cKDTree(pos).query_pairs(slow_distance_m, output_type="ndarray")
-    limited: set[int] = set()
-    span = max(slow_distance_m - stop_distance_m, 1e-9)
-    for i, j in pairs:
-        diff = pos[j] - pos[i]
-        d = float(np.linalg.norm(diff))
-        if d == 0.0:
-            continue
-        u = diff / d
-        keep = float(np.clip((d - stop_distance_m) / span, 0.0, 1.0))
-        for k, direction in ((i, u), (j, -u)):
-            approach = float(vel[k] @ direction)
-            if approach > 0.0 and keep < 1.0:
-                vel[k] -= (1.0 - keep) * approach * direction
-                limited.add(int(k))
-    return vel, np.array(sorted(limited), dtype=np.int64)
+    pairs = cKDTree(pos).query_pairs(guard_distance_m, output_type="ndarray")
+    if len(pairs) == 0:
+        return vel, np.empty(0, dtype=np.int64)
+    i, j = pairs[:, 0], pairs[:, 1]
+    diff = pos[j] - pos[i]
+    d = np.linalg.norm(diff, axis=1)
+    keep = d > 0.0
+    i, j, diff, d = i[keep], j[keep], diff[keep], d[keep]
+    u = diff / d[:, None]  # from i towards j
+    allowed = 0.5 * stoppable_speed_m_s(d - stop_distance_m, accel_m_s2, react_s)
+    delta = np.zeros_like(vel)
+    limited = []
+    for k, direction in ((i, u), (j, -u)):
+        approach = np.einsum("ij,ij->i", vel[k], direction)
+        excess = np.maximum(approach - allowed, 0.0)
+        np.add.at(delta, k, -excess[:, None] * direction)
+        limited.append(k[excess > 0.0])
+    return vel + delta, np.unique(np.concatenate(limited)).astype(np.int64)
 
 
 @dataclass(frozen=True)
@@ -137,15 +167,19 @@ class SafetyLayer:
     max_speed_m_s: float
     fence: Geofence | None = None
     stop_distance_m: float = 0.5
-    slow_distance_m: float = 1.5
     fence_gain_1_s: float = 1.0
     _eps: float = field(default=1e-9, repr=False)
+
+    @property
+    def guard_distance_m(self) -> float:
+        """Pairs closer than this are checked (`guard_distance_m`), m."""
+        return guard_distance_m(self.stop_distance_m, self.max_speed_m_s)
 
     def apply(self, pos_m: ArrayLike, vel_m_s: ArrayLike) -> tuple[FloatArray, SafetyReport]:
         """Limit velocity commands (N, 3) m/s for vehicles at pos_m (N, 3) m."""
         pos = np.asarray(pos_m, dtype=float).reshape(-1, 3)
         vel = np.asarray(vel_m_s, dtype=float).reshape(-1, 3)
-        vel, sep = separation_guard(pos, vel, self.stop_distance_m, self.slow_distance_m)
+        vel, sep = separation_guard(pos, vel, self.stop_distance_m, self.guard_distance_m)
         fenced = np.empty(0, dtype=np.int64)
         if self.fence is not None:
             before = vel

@@ -5,31 +5,71 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gcs_swarm.coordinator.safety import BoxFence, CylinderFence, SafetyLayer, separation_guard
+from gcs_swarm.coordinator.safety import (
+    BoxFence,
+    CylinderFence,
+    SafetyLayer,
+    separation_guard,
+    stoppable_speed_m_s,
+)
 
 
 def test_head_on_vehicles_never_get_closer_than_the_stop_distance() -> None:
     pos = np.array([[0.0, 0.0, 2.0], [4.0, 0.1, 2.0]])
     target_vel = np.array([[2.0, 0.0, 0.0], [-2.0, 0.0, 0.0]])  # straight at each other
-    layer = SafetyLayer(max_speed_m_s=3.5, stop_distance_m=0.5, slow_distance_m=1.5)
+    layer = SafetyLayer(max_speed_m_s=3.5, stop_distance_m=0.5)
     dt, min_d = 0.02, np.inf
     for _ in range(500):
         vel, _ = layer.apply(pos, target_vel)
         pos = pos + vel * dt
         min_d = min(min_d, float(np.linalg.norm(pos[0] - pos[1])))
     assert min_d >= 0.5 - 0.02
-    assert min_d < 0.7  # they do close in towards the stop distance
+    assert min_d < 1.0  # they do close in
+    assert pos[0, 0] > pos[1, 0] + 10.0  # and get past each other
 
 
-def test_moving_apart_is_not_limited_and_approach_scales_linearly() -> None:
+def test_moving_apart_is_not_limited_and_approach_is_cut_to_a_stoppable_speed() -> None:
     pos = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     apart = np.array([[-1.0, 0.3, 0.0], [1.0, 0.0, 0.0]])
-    out, limited = separation_guard(pos, apart, 0.5, 1.5)
+    out, limited = separation_guard(pos, apart, 0.5, 5.0)
     assert np.array_equal(out, apart) and limited.size == 0
     towards = np.array([[1.0, 0.3, 0.0], [0.0, 0.0, 0.0]])
-    out, limited = separation_guard(pos, towards, 0.5, 1.5)
-    assert out[0] == pytest.approx([0.5, 0.3, 0.0])  # d = 1.0 is halfway: half the approach
+    out, limited = separation_guard(pos, towards, 0.5, 5.0)
+    # 0.5 m to the stop distance: v 0.3 s + v^2 / 4 = 0.5 -> v = 0.936 m/s, half each
+    assert stoppable_speed_m_s(0.5) == pytest.approx(0.9362, abs=1e-4)
+    assert out[0] == pytest.approx([0.4681, 0.3, 0.0], abs=1e-4)  # the sideways part stays
     assert list(limited) == [0]
+    slow = np.array([[0.2, 0.0, 0.0], [0.0, 0.0, 0.0]])  # already slow enough: untouched
+    out, limited = separation_guard(pos, slow, 0.5, 5.0)
+    assert np.array_equal(out, slow) and limited.size == 0
+
+
+@pytest.mark.parametrize("lag_s", [0.1, 0.25])
+def test_lagging_vehicles_converging_at_full_speed_stay_outside_the_stop_distance(lag_s) -> None:
+    """What a fixed slow-down band misses: autopilots follow a velocity setpoint with a lag
+    and bounded acceleration, so a vehicle crossing towards a neighbour at u_max coasts on.
+    Vehicles here are first-order (time constant ``lag_s``, |a| <= 3 m/s^2) and see
+    commands one 20 Hz tick late."""
+    layer = SafetyLayer(max_speed_m_s=3.5, stop_distance_m=0.75)
+    pos = np.array([[0.0, 0.0, 6.0], [6.0, 0.3, 6.0], [3.0, -5.0, 6.0]])
+    vel = np.zeros((3, 3))
+    # every vehicle wants the same point at full speed, as towards centroids in a sliver
+    goal = np.array([3.0, 0.0, 6.0])
+    dt, tick, pending, min_d = 0.01, 0.05, np.zeros((3, 3)), np.inf
+    for step in range(1500):
+        if step % round(tick / dt) == 0:
+            want = goal - pos
+            want *= 3.5 / np.maximum(np.linalg.norm(want, axis=1, keepdims=True), 1e-9)
+            cmd, _ = layer.apply(pos, pending)
+            pending = want  # seen by the vehicles one tick later
+            applied = cmd
+        acc = np.clip((applied - vel) / lag_s, -3.0, 3.0)
+        vel = vel + acc * dt
+        pos = pos + vel * dt
+        d = np.linalg.norm(pos[:, None] - pos[None], axis=2) + np.eye(3) * 1e9
+        min_d = min(min_d, float(d.min()))
+    assert min_d >= 0.5  # d_c = stop distance / 1.5, as the control loop sets it
+    assert min_d < 1.5  # they did close in
 
 
 def test_box_fence_brakes_at_the_wall_and_pushes_back_from_outside() -> None:
