@@ -30,8 +30,7 @@ def with_failure(name: str, tmp_path: Path, vehicle: int, kill_at_s: float) -> P
     assert "\nfailures:" not in text
     text = text.replace("\nend_action:", f"\nfailures:\n  - {{vehicle: {vehicle}, kill_at: "
                                           f"{kill_at_s}}}\nend_action:")
-    # the narrower team needs longer for the rest: give the copy time to finish
-    text = text.replace("\nduration: 600\n", "\nduration: 900\n")
+    # (the narrower team needs longer for the rest: the deadline moves with the re-plan)
     path = tmp_path / f"{name}-loss.yaml"
     path.write_text(text)
     return path

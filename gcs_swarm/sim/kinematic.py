@@ -30,6 +30,7 @@ FloatArray = NDArray[np.float64]
 
 JOIN_TOLERANCE_M = 0.5  # the coordinator's join_tolerance_m: mean |C_Vi - p_i| to start
 JOIN_TIMEOUT_S = 60.0  # the coordinator's join_timeout_s
+SURVEY_SETTLE_S = 5.0  # the coordinator's survey_settle_s: F stopped, the vehicles catch up
 
 
 @dataclass(frozen=True)
@@ -119,18 +120,18 @@ def simulate(
     on_progress: Callable[[float], None] | None = None,
     snapshot_times_s: Sequence[float] = (),
 ) -> SimulationResult:
-    """Fly the mission's team with eq. 10 until duration_s has passed on the task clock.
+    """Fly the mission's team with eq. 10 until the task is over on the task clock.
 
-    Failures in the mission (``failures``) remove a vehicle from the partition at their task
-    time; its neighbours re-partition at the next tick (the paper's case 5); a survey is then
-    re-planned for the smaller team (`replan_remaining`: the rest of the field with a
-    narrower F(t) from where F is). A survey first joins F(0) (see the module docstring), so
-    its log is longer than duration_s by the join.
+    The task is over after duration_s, or for a survey, as in `fly`, once F(t) has flown its
+    (re-)planned path (plus SURVEY_SETTLE_S), at the latest at duration_s moved by as much as
+    re-plans moved the path's end. Failures in the mission (``failures``) remove a vehicle
+    from the partition at their task time; its neighbours re-partition at the next tick (the
+    paper's case 5); a survey is then re-planned for the smaller team (`replan_remaining`: the
+    rest of the field with a narrower F(t) from where F is). A survey first joins F(0) (see
+    the module docstring), so its log is longer than its task by the join.
     """
     dt = 1.0 / mission.control.rate_hz
     joins = isinstance(mission.task, SurveyTask)
-    task_steps = round(mission.duration_s / dt)
-    max_steps = task_steps + (round(JOIN_TIMEOUT_S / dt) if joins else 0)
     n = mission.vehicles.count
     replanner = None
     motion: RegionMotion
@@ -143,79 +144,107 @@ def simulate(
         motion = replanner.motion
     else:
         motion = motion_for(mission.task, n_vehicles=n)
+    planned_end_s = motion.end_s
     pos = np.array(mission.vehicles.initial_positions_m, dtype=float)
     alive = np.ones(n, dtype=bool)
     kills = sorted((f.at_s, f.vehicle_index) for f in mission.failures)
     pending_snaps = sorted(snapshot_times_s)
     start_k: int | None = None if joins else 0  # tick at which the task clock starts
+    task_steps = round(mission.duration_s / dt)  # the task's length, in ticks
 
-    t_log = np.empty(max_steps + 1)
-    pos_log = np.empty((max_steps + 1, n, 3))
-    vel_log = np.zeros((max_steps + 1, n, 3))
-    cen_log = np.full((max_steps + 1, n, 3), np.nan)
-    alive_log = np.empty((max_steps + 1, n), dtype=bool)
-    cost_log = np.empty(max_steps + 1)
+    t_log: list[float] = []
+    pos_log: list[FloatArray] = []
+    vel_log: list[FloatArray] = []
+    cen_log: list[FloatArray] = []
+    alive_log: list[NDArray[np.bool_]] = []
+    cost_log: list[float] = []
     regions: list[PlanarRegion] = []
     snapshots: list[Snapshot] = []
+    join_steps = round(JOIN_TIMEOUT_S / dt) if joins else 0
 
     k = 0
-    for k in range(max_steps + 1):
+    while True:
         t = k * dt
         task_t = 0.0 if start_k is None else (k - start_k) * dt
         while kills and start_k is not None and kills[0][0] <= task_t + 1e-9:
             alive[kills.pop(0)[1]] = False
             if replanner is not None:  # section 6.2: F(t) for the smaller team
                 replanner.update(task_t, int(alive.sum()))
+                task_steps = _survey_steps(mission, motion, planned_end_s, dt)
         live = np.flatnonzero(alive)
         region = motion.region_at(task_t)
         regions.append(region)
-        t_log[k], alive_log[k], pos_log[k] = t, alive, pos
+        t_log.append(t)
+        alive_log.append(alive.copy())
+        pos_log.append(pos)
+        vel = np.zeros((n, 3))
+        cen = np.full((n, 3), np.nan)
+        vel_log.append(vel)
+        cen_log.append(cen)
+        if replanner is not None and start_k is not None and k == start_k:
+            task_steps = _survey_steps(mission, motion, planned_end_s, dt)
         last = start_k is not None and k - start_k >= task_steps
         if len(live) == 0:
-            cost_log[k] = 0.0
+            cost_log.append(0.0)
             if last:
                 break
+            if start_k is None:
+                start_k = k + 1
+            k += 1
             continue
         part = partition_swarm(region, pos[live], want_cells=True)
-        cen_log[k, live] = part.centroid_world_m
+        cen[live] = part.centroid_world_m
         offplane = region.to_b(pos[live])[:, 2]
-        cost_log[k] = locational_cost(part.cell_vertices_b, part.projected_b, offplane)
+        cost_log.append(locational_cost(part.cell_vertices_b, part.projected_b, offplane))
         while pending_snaps and start_k is not None and pending_snaps[0] <= task_t + 1e-9:
             pending_snaps.pop(0)
             snapshots.append(Snapshot(t, region, live, part))
         u = control_input(
             mission.control, part.centroid_world_m, pos[live], mission.vehicles.comm_range_m
         )
-        vel_log[k, live] = u
+        vel[live] = u
         if start_k is None:
             err = np.linalg.norm(part.centroid_world_m - pos[live], axis=1)
-            if float(err.mean()) <= JOIN_TOLERANCE_M or t >= JOIN_TIMEOUT_S - 1e-9:
+            if float(err.mean()) <= JOIN_TOLERANCE_M or k >= join_steps:
                 start_k = k + 1  # the task clock starts with the next tick
-        if last or k == max_steps:
+        if last:
             break
         pos = pos.copy()
         pos[live] += u * dt
         if on_progress is not None:
-            done = task_steps if start_k is None else k - start_k
-            on_progress(max(done, 0) / max(task_steps, 1))
+            done = 0 if start_k is None else k - start_k
+            on_progress(min(max(done, 0) / max(task_steps, 1), 1.0))
+        k += 1
     if on_progress is not None:
         on_progress(1.0)
     ticks = k + 1
     task_start_s = (start_k if start_k is not None else ticks) * dt
     timed = HeldStart(motion, task_start_s) if joins else motion
     end = motion.end_s
-    completed = bool(alive.any()) and (end is None or end <= mission.duration_s + 1e-9)
+    task_s = (ticks - 1 - (start_k or 0)) * dt
+    completed = bool(alive.any()) and (end is None or end <= task_s + 1e-9)
     return SimulationResult(
         mission=mission,
         motion=timed,
-        t_s=t_log[:ticks],
-        pos_m=pos_log[:ticks],
-        vel_m_s=vel_log[:ticks],
-        centroid_m=cen_log[:ticks],
-        alive=alive_log[:ticks],
-        cost=cost_log[:ticks],
+        t_s=np.array(t_log),
+        pos_m=np.array(pos_log).reshape(ticks, n, 3),
+        vel_m_s=np.array(vel_log).reshape(ticks, n, 3),
+        centroid_m=np.array(cen_log).reshape(ticks, n, 3),
+        alive=np.array(alive_log).reshape(ticks, n),
+        cost=np.array(cost_log),
         regions=regions,
         snapshots=snapshots,
         completed=completed,
         task_start_s=task_start_s,
     )
+
+
+def _survey_steps(mission: Mission, motion: RegionMotion, planned_end_s: float | None,
+                  dt: float) -> int:
+    """Ticks of a survey's task: its path and the settle, at most the deadline (duration_s
+    moved by as much as re-plans moved the path's end), as the coordinator's phases do."""
+    end = motion.end_s
+    if end is None or planned_end_s is None:
+        return round(mission.duration_s / dt)
+    deadline_s = mission.duration_s + max(0.0, end - planned_end_s)
+    return round(min(end + SURVEY_SETTLE_S, deadline_s) / dt)

@@ -41,5 +41,7 @@ def test_simulated_survey_with_a_vehicle_lost_is_replanned_and_covers(name, kill
     mission = with_failure(name, tmp_path, vehicle=2, kill_at_s=kill_at_s)
     summary = run_simulate(mission, tmp_path / "out")
     assert summary["vehicles_lost"]
+    # finished: the re-planned path is longer than the mission's duration allowed for
+    assert summary["completed"] is True
     result = check_survey_flight(mission, tmp_path / "out", summary)
     assert result["gap_m"] <= 0.5, result
