@@ -245,9 +245,11 @@ def tally_lanes(free_track: BaseGeometry, swath_m: float, depth_m: float) -> Lan
         return LaneTally(0, 0.0, math.inf, False)
 
 
-def _ring_edges(region: BaseGeometry) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
-    """(E, 2) starts and ends of the region's ring edges, and whether each start is a neck
-    vertex: a reflex valley or peak, or the end of a flat run (where slabs split or merge)."""
+def _ring_edges(region: BaseGeometry) -> tuple[FloatArray, FloatArray, NDArray[np.int8]]:
+    """(E, 2) starts and ends of the region's ring edges, and each start's neck side: where
+    slabs split or merge, +1 at a reflex peak (two pieces below it, a neck when the vertex
+    is in a slab's upper half), -1 at a reflex valley (the mirror), 2 at the end of a flat
+    run (either half), else 0."""
     polys = polygons_of(region)
     rings = shapely.get_rings(np.asarray(polys, dtype=object))
     hole = np.concatenate([[False] + [True] * len(p.interiors) for p in polys])
@@ -262,9 +264,11 @@ def _ring_edges(region: BaseGeometry) -> tuple[FloatArray, FloatArray, NDArray[n
     # the region lies left of a counter-clockwise shell and of a clockwise hole
     left = np.where(shapely.is_ccw(rings) != hole, 1.0, -1.0)[ring_id]
     convex = left * (d_in[:, 0] * d[:, 1] - d_in[:, 1] * d[:, 0]) > 0.0
-    turning = d_in[:, 1] * d[:, 1] <= 0.0
-    flat = (d_in[:, 1] == 0.0) | (d[:, 1] == 0.0)
-    return a, b, turning & (flat | ~convex)
+    side = np.zeros(len(d), dtype=np.int8)
+    side[~convex & (d_in[:, 1] > 0.0) & (d[:, 1] < 0.0)] = 1
+    side[~convex & (d_in[:, 1] < 0.0) & (d[:, 1] > 0.0)] = -1
+    side[(d_in[:, 1] == 0.0) | (d[:, 1] == 0.0)] = 2
+    return a, b, side
 
 
 class _Sweep:
@@ -281,7 +285,12 @@ class _Sweep:
         up = a[:, 1] < b[:, 1]
         lo, hi = np.where(up[:, None], a, b), np.where(up[:, None], b, a)
         keep = hi[:, 1] > lo[:, 1]
-        self.x_lo, self.y_lo = lo[keep, 0], lo[keep, 1]
+        self.x_lo, self.y_lo, self.y_hi = lo[keep, 0], lo[keep, 1], hi[keep, 1]
+        # how far the vertices rounded onto each cut line lie off it
+        vy = shapely.get_coordinates(region.boundary)[:, 1]
+        self.off = np.zeros(len(ys))
+        rounded = np.round(vy, 9)
+        np.maximum.at(self.off, np.searchsorted(ys, rounded), np.abs(vy - rounded))
         d = hi[keep] - lo[keep]
         self.slope = d[:, 0] / d[:, 1]
         self.widen = _EPS_M * np.hypot(d[:, 0], d[:, 1]) / d[:, 1]  # a buffer's shift along x
@@ -301,11 +310,13 @@ class _Sweep:
         gap = np.minimum(self._x(left[1:], y0[1:]) - self._x(right[:-1], y0[1:]),
                          self._x(left[1:], y1[1:]) - self._x(right[:-1], y1[1:]))
         noisy[slab[1:][pair & (gap < 1e-9)]] = True
-        v = a[neck, 1]  # a neck vertex strictly inside a slab (off its rounded cut)
-        k = np.searchsorted(ys, v, side="right") - 1
+        v, side = a[neck != 0, 1], neck[neck != 0]  # a neck vertex off its rounded cut,
+        k = np.searchsorted(ys, v, side="right") - 1  # inside a slab, on the neck's side
         inside = (k >= 0) & (k < n_slabs)
-        inside[inside] &= v[inside] > ys[k[inside]]
-        noisy[k[inside]] = True
+        k, v, side = k[inside], v[inside], side[inside]
+        upper = v > mids[k]
+        neck_side = (side == 2) | ((side == 1) & upper) | ((side == -1) & ~upper)
+        noisy[k[(v > ys[k]) & neck_side]] = True
         self.noisy = noisy
         # the pieces, bottom up then along x: the sweep's, or shapely's in noisy slabs
         self.polys: dict[int, list[Polygon]] = {
@@ -409,9 +420,10 @@ class _Sweep:
         order = np.lexsort((self.slab, root))  # pieces by cell, bottom up (one per slab)
         roots, start = np.unique(root[order], return_index=True)
         k0, k1 = self.slab[roots], self.slab[order[np.r_[start[1:], len(order)] - 1]]
-        height = ys[k1 + 1] - ys[k0]
+        height = ys[k1 + 1] - ys[k0]  # decompose's: its bounds, off these by self.off
         ratio = height / swath_m - 1e-9
-        if np.any(np.abs(ratio - np.round(ratio)) < _NEAR_M):
+        slack = (2.0 * (self.off[k0] + self.off[k1 + 1]) + 1e-12 * (1.0 + height)) / swath_m
+        if np.any(np.abs(ratio - np.round(ratio)) <= slack):
             raise _Unsure  # the lane count hangs on the cell's exact height
         n = np.maximum(1, np.ceil(ratio)).astype(np.intp)
         cell = np.repeat(np.arange(len(roots)), n)
@@ -420,9 +432,15 @@ class _Sweep:
         y = (ys[k0][cell] + j * h / c) + 0.5 * h / c  # as cell_lanes rounds them
         k = np.searchsorted(ys, y, side="right") - 1
         piece = order[start[cell] + k - k0[cell]]
-        if np.any(np.minimum(y - ys[k], ys[k + 1] - y) < _NEAR_M):
-            raise _Unsure  # the buffer's rounded corners reach the lane line
         li, ri = self.left[piece], self.right[piece]
+        # the buffer's rounded corners reach the lane line: at a bend of its piece's edges, a
+        # cut line that is the cell's end, or one beside a slab of shapely's pieces
+        noisy = np.r_[False, self.noisy, False]  # noisy[k + 1]: slab k's
+        below = (y - ys[k] < _NEAR_M) & ((k == k0[cell]) | noisy[k] | noisy[k + 1])
+        above = (ys[k + 1] - y < _NEAR_M) & ((k == k1[cell]) | noisy[k + 1] | noisy[k + 2])
+        ends = np.column_stack([self.y_lo[li], self.y_hi[li], self.y_lo[ri], self.y_hi[ri]])
+        if np.any(below | above) or np.any(np.abs(ends - y[:, None]) < _NEAR_M):
+            raise _Unsure
         a = self._x(li, y) - self.widen[li] + _EPS_M
         b = self._x(ri, y) + self.widen[ri] - _EPS_M
         tol = 1e-8 * (1.0 + np.abs(a) + np.abs(b) + np.abs(self.slope[li])

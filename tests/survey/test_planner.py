@@ -10,6 +10,7 @@ from shapely.geometry import LineString, Point, Polygon
 
 from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.mission.domain import Obstacle, SurveyTask
+from gcs_swarm.survey.cells import LaneTally, TrackFrame, cell_lanes, decompose, tally_lanes
 from gcs_swarm.survey.planner import (
     SurveyPlan,
     covered_by,
@@ -18,6 +19,7 @@ from gcs_swarm.survey.planner import (
     replan_remaining,
     target_region,
 )
+from gcs_swarm.survey.routing import Router
 
 
 def survey(field, footprint_m, overlap=0.0, **kw) -> SurveyTask:
@@ -171,3 +173,77 @@ def test_replan_after_losing_a_vehicle_keeps_coverage_complete(task, progress_s)
     assert missing < (1e-3 if exact else 0.01 * plan.target.area)
     assert new.duration_s > 0
     assert new.motion.end_s > plan.motion.end_s  # the narrower team needs longer
+
+
+def random_field(rng: np.random.Generator) -> Polygon:
+    """A star-shaped, non-convex field (~40 m across) less round and square keep-outs."""
+    ang = 2 * np.pi * (np.arange(11) + rng.uniform(-0.3, 0.3, 11)) / 11
+    radius = rng.uniform(18.0, 45.0, 11)
+    field = Polygon(np.column_stack([radius * np.cos(ang), radius * np.sin(ang)]))
+    for _ in range(int(rng.integers(1, 4))):
+        c = rng.uniform(-15.0, 15.0, 2)
+        if rng.random() < 0.5:
+            zone = Point(c).buffer(rng.uniform(1.0, 5.0), quad_segs=int(rng.integers(2, 9)))
+        else:
+            zone = Polygon(c + rng.uniform(-6.0, 6.0, (4, 2))).convex_hull
+        field = field.difference(zone.buffer(0.5, quad_segs=4))
+    return field
+
+
+def exact_tally(region, swath_m: float, depth_m: float) -> tuple[int, float]:
+    lanes = [cell_lanes(c, swath_m, depth_m) for c in decompose(region)]
+    return (sum(len(c) for c in lanes),
+            sum(float(np.linalg.norm(lane[1] - lane[0])) for c in lanes for lane in c))
+
+
+def test_lane_tally_agrees_with_decompose_on_random_fields_with_holes() -> None:
+    rng = np.random.default_rng(7)
+    sure = 0
+    for _ in range(30):
+        field = random_field(rng)
+        swath, depth = rng.uniform(3.0, 15.0), rng.uniform(0.5, 4.0)
+        region = TrackFrame(rng.uniform(0.0, 180.0)).to_track(field)
+        tally = tally_lanes(region, swath, depth)
+        if not tally.sure:  # the caller then asks decompose
+            continue
+        sure += 1
+        count, length = exact_tally(region, swath, depth)
+        assert tally.count == count
+        assert abs(tally.swath_m - length) <= tally.tol_m < 1e-3
+    assert sure >= 25  # the sweep vouches for nearly every heading, or it saves nothing
+
+
+@pytest.mark.parametrize("heading", [0.0, 33.0, 90.0, 135.0])
+def test_lane_tally_agrees_with_decompose_on_the_u_field(heading) -> None:
+    # integer vertices: at 0 and 90 degrees the pond's corners sit exactly on the cut lines
+    target = target_region(u_task())
+    region = TrackFrame(heading).to_track(target)
+    tally = tally_lanes(region, 7.2, 1.5)
+    count, length = exact_tally(region, 7.2, 1.5)
+    assert tally.sure
+    assert tally.count == count
+    assert tally.swath_m == pytest.approx(length, abs=tally.tol_m)
+
+
+def test_lane_tally_of_nothing_and_of_split_fields() -> None:
+    assert tally_lanes(Polygon(), 5.0, 1.0) == LaneTally(0, 0.0, 0.0, True)
+    # a strip across the field cuts it in two: two cells, each with its own lanes
+    field = Polygon(RECT_32_40).difference(Polygon([[-1, 18], [33, 18], [33, 22], [-1, 22]]))
+    tally = tally_lanes(field, 8.0, 2.0)  # taken as a track frame: y (across) 0-18 and 22-40
+    count, length = exact_tally(field, 8.0, 2.0)
+    assert (tally.count, tally.sure) == (count, True) == (6, True)  # ceil(18 / 8) = 3 each
+    assert tally.swath_m == pytest.approx(length, abs=1e-6)
+
+
+def test_router_goes_around_a_hole_and_remembers_its_paths() -> None:
+    region = Polygon([[0, 0], [10, 0], [10, 10], [0, 10]]).difference(
+        Polygon([[3, 3], [7, 3], [7, 7], [3, 7]]))
+    router = Router(region)
+    path = router.path(np.array([1.0, 5.0]), np.array([9.0, 5.0]))
+    assert LineString(path).length == pytest.approx(4.0 + 2 * math.hypot(2.0, 2.0))
+    assert LineString(path).intersection(Polygon([[3, 3], [7, 3], [7, 7], [3, 7]]).buffer(
+        -1e-6)).length == 0.0
+    assert router.path(np.array([1.0, 1.0]), np.array([9.0, 1.0])).tolist() == [[1, 1], [9, 1]]
+    path[:] = 0.0  # the caller's copy: the remembered path is not changed
+    again = router.path(np.array([1.0, 5.0]), np.array([9.0, 5.0]))
+    assert LineString(again).length == pytest.approx(4.0 + 2 * math.hypot(2.0, 2.0))
