@@ -4,16 +4,24 @@ The shoelace sums of eq. 14 are sums over the directed boundary edges of a cell,
 never need to be built as rings. The boundary of cell i within the region Q consists of
 (a) the parts of its Voronoi edges that lie inside Q and (b) the parts of Q's outline that are
 closer to i than to any other generator. For (a), each bisector line is cut by Q's outline
-(crossing rule: a region vertex on the line counts as on its + side, so crossings pair up into
-entry/exit intervals even for non-convex Q), the intervals are clipped to the Voronoi edge's
-extent, and each piece is added to i and, reversed, to j, so these terms cancel exactly in the
-sum over cells. For (b), Q's outline is split at the crossing points that lie on Voronoi edges,
-and every sub-segment goes to the nearest of the (at most 4) generators of the crossings that
-bound it. The cell masses therefore sum to Q's shoelace area up to rounding, for any n, and a
-cell cut by a non-convex Q into several pieces is handled like any other.
+(crossings pair up into entry/exit intervals, also for non-convex Q), the intervals are clipped
+to the Voronoi edge's extent, and each piece is added to i and, reversed, to j, so these terms
+cancel exactly in the sum over cells. For (b), Q's outline is split at the crossing points
+that lie on Voronoi edges, and every sub-segment goes to the nearest generator among those of
+the crossings at its two ends (all of the crossings at one point: at a Voronoi vertex on the
+outline several edges cross at once). The cell masses therefore sum to Q's shoelace area up to
+rounding, for any n, and a cell cut by a non-convex Q into several pieces is handled like any
+other.
+
+Ties (as in `small`): a point exactly on the bisector of (i, j) belongs to the lower index.
+Both (a) and (b) decide sides from one antisymmetric number per (point, pair), the offset
+(q - m_ij) . (p_j - p_i), evaluated the same way for the crossing test, the crossing position
+and the owner of an outline piece, so a bisector that runs along an outline edge (a regular
+grid in a U) is counted once, as that edge of one cell.
 
 Cost: a fixed number of numpy calls over arrays of E x l (E ~ 3 n candidate pairs, l region
-vertices); no per-cell Python loop.
+vertices) and S x K x K (S outline pieces, K candidate owners, 4 unless crossings coincide);
+no per-cell Python loop.
 """
 
 from __future__ import annotations
@@ -26,9 +34,29 @@ from gcs_swarm.geometry.pairs import EdgeSet
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
+_GROUP_TOL_U = 1e-9  # crossings closer than this (in edge parameter) are one point
+
 
 def _cross2(a: FloatArray, b: FloatArray) -> FloatArray:
     out: FloatArray = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def _offset(rx: FloatArray, ry: FloatArray, xa: FloatArray, ya: FloatArray,
+            xb: FloatArray, yb: FloatArray) -> FloatArray:
+    """(r - m_ab) . (p_b - p_a) (m^2), elementwise with broadcasting: < 0 on a's side.
+    Exactly antisymmetric in (a, b), and the same bits wherever it is evaluated, so every
+    side decision about one pair agrees."""
+    dx = xb - xa
+    dy = yb - ya
+    out: FloatArray = (rx - 0.5 * (xa + xb)) * dx + (ry - 0.5 * (ya + yb)) * dy
+    return out
+
+
+def _on_b_side(off: FloatArray, a: IntArray, b: IntArray) -> NDArray[np.bool_]:
+    """Whether a point with offset `off` from the bisector of (a, b) belongs to b's side
+    (a point on the bisector belongs to the lower index)."""
+    out: NDArray[np.bool_] = (off > 0.0) | ((off == 0.0) & (b < a))
     return out
 
 
@@ -47,15 +75,18 @@ def cell_moments(
     nxt = np.concatenate([np.arange(1, l), [0]])
     r1 = poly_b[nxt]
     seg = r1 - r0
-    mid, nrm, tan = edges.mid, edges.nrm, edges.tan
+    mid, tan = edges.mid, edges.tan
+    ei, ej = edges.i, edges.j
+    px, py = pts_b[:, 0], pts_b[:, 1]
 
-    # (a) crossings of each bisector with each region edge
-    d0 = nrm @ r0.T - (mid[:, 0] * nrm[:, 0] + mid[:, 1] * nrm[:, 1])[:, None]  # (E, l)
-    side = d0 >= 0.0
+    # (a) crossings of each bisector with each region edge; sides by the tie rule
+    d0 = _offset(r0[None, :, 0], r0[None, :, 1], px[ei, None], py[ei, None],
+                 px[ej, None], py[ej, None])  # (E, l)
+    side = _on_b_side(d0, ei[:, None], ej[:, None])
     d1 = d0[:, nxt]
     crosses = side != side[:, nxt]
     with np.errstate(divide="ignore", invalid="ignore"):
-        u = np.where(crosses, d0 / (d0 - d1), 0.0)
+        u = np.where(crosses, np.clip(d0 / (d0 - d1), 0.0, 1.0), 0.0)
     s = tan @ r0.T + u * (tan @ seg.T) - (mid[:, 0] * tan[:, 0] + mid[:, 1] * tan[:, 1])[:, None]
     s_sorted = np.sort(np.where(crosses, s, np.inf), axis=1)
     half = l // 2
@@ -68,8 +99,8 @@ def cell_moments(
     quad = (hi * hi - lo * lo).sum(axis=1)
     # each cell's sums are taken about its own generator (better conditioned for small cells);
     # for a piece A -> B of the bisector, cross(A - o, B - o) = (hi - lo) cross(mid - o, tan)
-    idx = np.concatenate([edges.i, edges.j])
-    rel = mid[None, :, :] - np.stack([pts_b[edges.i], pts_b[edges.j]])  # (2, E, 2)
+    idx = np.concatenate([ei, ej])
+    rel = mid[None, :, :] - np.stack([pts_b[ei], pts_b[ej]])  # (2, E, 2)
     k_mt = _cross2(rel, tan[None, :, :]) * np.array([1.0, -1.0])[:, None]  # j's pieces reversed
     area2_e = k_mt * length
     mom_e = k_mt[:, :, None] * (2.0 * rel * length[:, None] + tan * quad[:, None])
@@ -77,28 +108,29 @@ def cell_moments(
     mom_x = np.bincount(idx, mom_e[:, :, 0].reshape(-1), minlength=n)
     mom_y = np.bincount(idx, mom_e[:, :, 1].reshape(-1), minlength=n)
 
-    # (b) the region outline, split where Voronoi edges meet it
-    on_edge = crosses & (s >= edges.s_lo[:, None]) & (s <= edges.s_hi[:, None])
+    # (b) the region outline, split where Voronoi edges meet it (a crossing a rounding error
+    # past an edge's end is kept: an extra split point only adds candidates)
+    tol_s = 1e-9 * float(np.ptp(poly_b, axis=0).max())
+    on_edge = crosses & (s >= edges.s_lo[:, None] - tol_s) & (s <= edges.s_hi[:, None] + tol_s)
     e_idx, k_idx = np.nonzero(on_edge)
     u_c = u[e_idx, k_idx]
-    pts_c = r0[k_idx] + u_c[:, None] * seg[k_idx]
     n_c = len(e_idx)
-    g = np.concatenate([np.arange(l, dtype=np.float64), k_idx + u_c])
-    order = np.argsort(g, kind="stable")
-    q = np.concatenate([r0, pts_c])[order]
+    # outline points: vertices (edge k, u = 0), then crossings; a crossing at u = 1 is the
+    # start of the next edge
+    at_end = u_c >= 1.0
+    k_c = np.where(at_end, (k_idx + 1) % l, k_idx)
+    u_c = np.where(at_end, 0.0, u_c)
+    pt_edge = np.concatenate([np.arange(l), k_c])
+    pt_u = np.concatenate([np.zeros(l), u_c])
+    order = np.lexsort((pt_u, pt_edge))  # stable: a vertex before a crossing at the same place
+    pt_edge, pt_u = pt_edge[order], pt_u[order]
+    q = np.concatenate([r0, r0[k_c] + u_c[:, None] * seg[k_c]])[order]
     q_next = np.concatenate([q[1:], q[:1]])
     if n_c == 0:
-        owner = np.full(len(q), int(np.argmin(np.sum((pts_b - r0[0]) ** 2, axis=1))))
+        probe = 0.5 * (r0[0] + r1[0])
+        owner = np.full(len(q), int(np.argmin(np.sum((pts_b - probe) ** 2, axis=1))))
     else:
-        is_c = order >= l
-        c_pos = np.cumsum(is_c) - 1  # last crossing at or before each outline point
-        pair_c = np.column_stack([edges.i[e_idx], edges.j[e_idx]])[order[is_c] - l]
-        prev_c = pair_c[c_pos % n_c]
-        next_c = pair_c[(c_pos + 1) % n_c]
-        cand = np.concatenate([prev_c, next_c], axis=1)  # (S, 4)
-        probe = 0.5 * (q + q_next)
-        dist2 = np.sum((pts_b[cand] - probe[:, None, :]) ** 2, axis=2)
-        owner = cand[np.arange(len(q)), np.argmin(dist2, axis=1)]
+        owner = _outline_owners(r0, r1, pts_b, ei[e_idx], ej[e_idx], order, pt_edge, pt_u, l)
     q_rel = q - pts_b[owner]
     q_next_rel = q_next - pts_b[owner]
     c = _cross2(q_rel, q_next_rel)
@@ -109,3 +141,57 @@ def cell_moments(
     first_moment: FloatArray = np.column_stack([mom_x, mom_y]) / 6.0
     shared: NDArray[np.bool_] = length > min_edge_len_m
     return mass, first_moment, shared
+
+
+def _outline_owners(
+    r0: FloatArray, r1: FloatArray, pts_b: FloatArray, ci: IntArray, cj: IntArray,
+    order: IntArray, pt_edge: IntArray, pt_u: FloatArray, l: int,
+) -> IntArray:
+    """Owner of each outline piece q[s] -> q[s + 1] (S = l + C pieces, sorted outline order).
+
+    ci, cj: (C,) the pairs of the crossings; order: sorted position -> point (vertices first,
+    then crossings); pt_edge, pt_u: (S,) the sorted points' edge and parameter. Candidates are
+    the generators of every crossing at the piece's start and end point; the owner is the one
+    that beats every other candidate at the piece's midpoint, by the sign of the offset
+    interpolated between the edge's end vertices (the numbers the crossing test used)."""
+    n_pts = len(order)
+    is_c = order >= l
+    c_sorted = order[is_c] - l  # crossings in outline order
+    n_c = len(c_sorted)
+    # group coincident crossings (cyclically: one at the end may be the point of the first)
+    gpos = pt_edge[is_c] + pt_u[is_c]
+    gap = np.diff(gpos, prepend=gpos[-1] - l)
+    new = gap > _GROUP_TOL_U
+    if not new.any():
+        new[0] = True
+    gid = (np.cumsum(new) - 1) % int(new.sum())  # leading members join the last group
+    n_g = int(new.sum())
+    counts = np.bincount(gid, minlength=n_g)
+    width = int(counts.max())
+    by_group = np.argsort(gid, kind="stable")
+    rank = np.arange(n_c) - np.concatenate([[0], np.cumsum(counts)[:-1]])[gid[by_group]]
+    members = np.empty((n_g, width), dtype=np.intp)
+    members[:, :] = c_sorted[by_group][np.concatenate([[0], np.cumsum(counts)[:-1]])][:, None]
+    members[gid[by_group], rank] = c_sorted[by_group]
+    group_gens = np.concatenate([ci[members], cj[members]], axis=1)  # (G, 2 width)
+    c_pos = np.cumsum(is_c) - 1  # last crossing at or before each outline point
+    prev_g = gid[c_pos % n_c]
+    next_g = gid[(c_pos + 1) % n_c]
+    cand = np.sort(np.concatenate([group_gens[prev_g], group_gens[next_g]], axis=1), axis=1)
+    # piece s lies on edge pt_edge[s] from pt_u[s] to the next point's parameter (1 at a vertex)
+    nxt = np.roll(np.arange(n_pts), -1)
+    u_b = np.where(pt_edge[nxt] == pt_edge, pt_u[nxt], 1.0)
+    u_m = 0.5 * (pt_u + u_b)
+    k = pt_edge
+    xa, ya = pts_b[cand, 0][:, :, None], pts_b[cand, 1][:, :, None]  # (S, K, 1)
+    xb, yb = pts_b[cand, 0][:, None, :], pts_b[cand, 1][:, None, :]  # (S, 1, K)
+    a, b = cand[:, :, None], cand[:, None, :]
+    off0 = _offset(r0[k, 0, None, None], r0[k, 1, None, None], xa, ya, xb, yb)
+    off1 = _offset(r1[k, 0, None, None], r1[k, 1, None, None], xa, ya, xb, yb)
+    um = u_m[:, None, None]
+    off_m = (1.0 - um) * off0 + um * off1
+    beats = ~_on_b_side(off_m, a, b) | (a == b)  # a wins against b (or they are one generator)
+    wins = beats.all(axis=2)
+    best = np.where(wins.any(axis=1), np.argmax(wins, axis=1), np.argmax(beats.sum(axis=2), 1))
+    owner: IntArray = cand[np.arange(n_pts), best]
+    return owner
