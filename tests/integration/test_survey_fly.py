@@ -1,40 +1,49 @@
-"""`gcs-swarm fly` of a survey on the built-in simulator (sped up): the rectangular plot
-example is covered (issue 5 acceptance: >= 99.5 % of the field from trajectory.csv and the
-camera footprint) and no vehicle flies over the field's keep-outs."""
+"""`gcs-swarm fly` of the example surveys on the built-in simulator (sped up), issue 5
+acceptance: from trajectory.csv and the camera footprint, >= 99.5 % of the field minus
+exclusions is covered, no uncovered gap is wider than 0.5 m, no vehicle flies over an
+exclusion zone or an obstacle's inflated outline once the team has joined F(0); the same with a
+vehicle killed mid-survey (the rest of the field re-planned for the two left)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
+from survey_checks import EXAMPLES, check_survey_flight, with_failure
 from test_fly_helpers import fly_args, free_port_bases, read_summary
 
 from gcs_swarm.fly import run_fly
-from gcs_swarm.mission.domain import SurveyTask
 from gcs_swarm.mission.loader import load_mission
-from gcs_swarm.output.files import read_trajectory
-from gcs_swarm.output.metrics import survey_coverage_fraction
 
 pytestmark = pytest.mark.integration
 
-MISSION = Path(__file__).parents[2] / "missions/examples/rectangular-plot.yaml"
 SPEED = 8.0
+ALTITUDE_TOL_M = 0.5
 
 
-def test_fly_rectangular_plot_covers_the_field(tmp_path) -> None:
-    mission = load_mission(MISSION)
-    task = mission.task
-    assert isinstance(task, SurveyTask)
-    out = tmp_path / "out"
-    code = run_fly(fly_args(MISSION, out, speed=SPEED,
+def _fly(mission_path: Path, out: Path) -> dict:
+    mission = load_mission(mission_path)
+    code = run_fly(fly_args(mission_path, out, speed=SPEED,
                             sim_ports=free_port_bases(mission.vehicles.count)))
     summary = read_summary(out)
     assert code == 0, "\n".join(summary["events"])
-    _t, _vehicle, pos, _vel = read_trajectory(out / "trajectory.csv")
-    # footprints count at the survey altitude (the camera footprint is for that height)
-    at_altitude = pos[np.abs(pos[:, 2] - task.altitude_m) <= 0.5]
-    coverage = survey_coverage_fraction(task, at_altitude)
-    assert coverage >= 0.995, coverage
-    assert summary["coverage_fraction"] >= 0.995
+    assert summary["completed"] is True
     assert summary["min_separation_flight_m"] >= mission.control.repulsion_distance_m
+    return summary
+
+
+@pytest.mark.parametrize("name", ["rectangular-plot", "irregular-field"])
+def test_fly_example_survey_covers_the_field_safely(name, tmp_path) -> None:
+    mission = EXAMPLES / f"{name}.yaml"
+    summary = _fly(mission, tmp_path / "out")
+    result = check_survey_flight(mission, tmp_path / "out", summary, ALTITUDE_TOL_M)
+    assert result["gap_m"] <= 0.5, result
+
+
+def test_fly_irregular_field_with_a_vehicle_killed_replans_and_covers(tmp_path) -> None:
+    mission = with_failure("irregular-field", tmp_path, vehicle=2, kill_at_s=150.0)
+    summary = _fly(mission, tmp_path / "out")
+    assert summary["vehicles_dropped"] == [2]
+    assert any("re-planned for 2 vehicles" in e for e in summary["events"])
+    result = check_survey_flight(mission, tmp_path / "out", summary, ALTITUDE_TOL_M)
+    assert result["gap_m"] <= 0.5, result
