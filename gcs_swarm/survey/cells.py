@@ -7,6 +7,10 @@ across-track coordinates of its vertices (slabs), and slabs are merged into bous
 cells while the connectivity does not change (Choset's cell decomposition), so every
 lane-parallel line meets a cell in one interval. Each cell then gets its own evenly spaced
 lanes, at most one team swath apart, so slivers beside an exclusion get their own lanes.
+
+`tally_lanes` counts those lanes and adds up their length without building the cells (a
+sweep over the region's edges, ~10x cheaper), for scoring many headings; it says when it
+cannot vouch for the answer `decompose` + `cell_lanes` would give.
 """
 
 from __future__ import annotations
@@ -195,7 +199,6 @@ def region_of(geom: BaseGeometry) -> Polygon | MultiPolygon:
     """Normalise a geometry to its polygonal part."""
     polys = polygons_of(geom)
     return polys[0] if len(polys) == 1 else MultiPolygon(polys)
-
 
 
 # --- lane tally by a sweep over the edges (what `best_heading_deg` scores ~200 headings by) --
@@ -439,7 +442,8 @@ class _Sweep:
         below = (y - ys[k] < _NEAR_M) & ((k == k0[cell]) | noisy[k] | noisy[k + 1])
         above = (ys[k + 1] - y < _NEAR_M) & ((k == k1[cell]) | noisy[k + 1] | noisy[k + 2])
         ends = np.column_stack([self.y_lo[li], self.y_hi[li], self.y_lo[ri], self.y_hi[ri]])
-        if np.any(below | above) or np.any(np.abs(ends - y[:, None]) < _NEAR_M):
+        bend = np.any(np.abs(ends - y[:, None]) < _NEAR_M, axis=1) & (li >= 0)
+        if np.any(below | above | bend):
             raise _Unsure
         a = self._x(li, y) - self.widen[li] + _EPS_M
         b = self._x(ri, y) + self.widen[ri] - _EPS_M
