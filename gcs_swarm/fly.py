@@ -273,6 +273,13 @@ def write_fly_outputs(out: Path, session: CoordinatorSession, *,
         "events": [f"{e.t_s:.2f} {e.phase.value} {e.level}: {e.text}" for e in ph.events],
         **(extra or {}),
     }
+    replanner = session.loop.replanner
+    if replanner is not None:  # a survey: what it flew for the team it had
+        more["survey_replans"] = [
+            {"requested_task_s": round(r.requested_s, 3), "ready_task_s": round(r.ready_s, 3),
+             "vehicles": r.n_vehicles, "lanes": len(r.plan.lanes),
+             "path_length_m": round(r.plan.path_length_m, 2)}
+            for r in replanner.replans]
     out.mkdir(parents=True, exist_ok=True)
     track = session_track(session)
     if track is None:  # the task never ran: the contract's fields, nothing to plot

@@ -45,5 +45,9 @@ def test_fly_irregular_field_with_a_vehicle_killed_replans_and_covers(tmp_path) 
     summary = _fly(mission, tmp_path / "out")
     assert summary["vehicles_dropped"] == [2]
     assert any("re-planned for 2 vehicles" in e for e in summary["events"])
+    (replan,) = summary["survey_replans"]
+    assert replan["vehicles"] == 2
+    # asked for as the loss was detected (3 s link timeout), ready once the worker answered
+    assert 150.0 < replan["requested_task_s"] <= replan["ready_task_s"] < 200.0
     result = check_survey_flight(mission, tmp_path / "out", summary, ALTITUDE_TOL_M)
     assert result["gap_m"] <= 0.5, result
