@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from concurrent.futures import Executor
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,9 +23,11 @@ from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
 from gcs_swarm.mission.domain import Mission, SetpointForm, SurveyTask
 from gcs_swarm.sim.kinematic import control_input
-from gcs_swarm.survey.replanner import SurveyReplanner
 
 from .safety import BoxFence, SafetyLayer, SafetyReport
+
+if TYPE_CHECKING:
+    from gcs_swarm.survey.replanner import SurveyReplanner
 
 FloatArray = NDArray[np.float64]
 Level = Literal["info", "warning", "error"]
@@ -107,7 +109,7 @@ class ControlLoop:
         if motion is None and isinstance(mission.task, SurveyTask):
             # shapely planning: load on use
             from gcs_swarm.survey.mission_plan import plan_for_mission
-            from gcs_swarm.survey.replanner import worker_process
+            from gcs_swarm.survey.replanner import SurveyReplanner, worker_process
 
             plan = plan_for_mission(mission)
             self.replanner = SurveyReplanner(
