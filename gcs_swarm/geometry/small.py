@@ -51,7 +51,7 @@ class SmallRegion:
 
     def __init__(self, poly_b: FloatArray) -> None:
         l = len(poly_b)
-        r0 = np.ascontiguousarray(poly_b, dtype=np.float64)
+        r0 = np.array(poly_b, dtype=np.float64, order="C")  # own writable copy (see `jit`)
         r1 = np.roll(r0, -1, axis=0)
         seg = r1 - r0
         self.l = l

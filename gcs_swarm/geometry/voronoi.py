@@ -25,11 +25,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gcs_swarm.geometry.clip import clean_ring, clip_rings
+from gcs_swarm.geometry.jit import small_moments
 from gcs_swarm.geometry.moments import cell_moments
 from gcs_swarm.geometry.pairs import SMALL_N, EdgeSet, voronoi_edges
 from gcs_swarm.geometry.quadrature import Density, polygon_mass_centroid, ring_moments
 from gcs_swarm.geometry.region import PlanarRegion
-from gcs_swarm.geometry.small import SmallRegion, small_cell_moments, upper_pairs
+from gcs_swarm.geometry.small import SmallRegion, upper_pairs
 from gcs_swarm.geometry.ties import break_ties, tie_tol_m
 
 FloatArray = NDArray[np.float64]
@@ -100,10 +101,10 @@ def _small_moments(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Small-swarm path: (generators after tie-breaking, mass, moment, edge length (N, N))."""
     reg = _small_region(region)
-    mass, moment, edge_len, min_sep2 = small_cell_moments(reg, pts_b)
+    mass, moment, edge_len, min_sep2 = small_moments(reg, pts_b)
     if min_sep2 < tie_tol_m(region) ** 2:  # coincident generators: spread them, recompute
         pts_b, _ = break_ties(region, pts_b)
-        mass, moment, edge_len, _ = small_cell_moments(reg, pts_b)
+        mass, moment, edge_len, _ = small_moments(reg, pts_b)
     return pts_b, mass, moment, edge_len
 
 
