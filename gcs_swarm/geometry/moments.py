@@ -151,9 +151,10 @@ def _outline_owners(
 
     ci, cj: (C,) the pairs of the crossings; order: sorted position -> point (vertices first,
     then crossings); pt_edge, pt_u: (S,) the sorted points' edge and parameter. Candidates are
-    the generators of every crossing at the piece's start and end point; the owner is the one
-    that beats every other candidate at the piece's midpoint, by the sign of the offset
-    interpolated between the edge's end vertices (the numbers the crossing test used)."""
+    the generators of every crossing at the piece's start and end point. The owner is the
+    nearest candidate to the piece's midpoint; where the nearest two are within rounding of a
+    tie, it is the one that beats every other candidate by the sign of the offset interpolated
+    between the edge's end vertices (the numbers the crossing test used)."""
     n_pts = len(order)
     is_c = order >= l
     c_sorted = order[is_c] - l  # crossings in outline order
@@ -162,27 +163,63 @@ def _outline_owners(
     gpos = pt_edge[is_c] + pt_u[is_c]
     gap = np.diff(gpos, prepend=gpos[-1] - l)
     new = gap > _GROUP_TOL_U
-    if not new.any():
-        new[0] = True
-    gid = (np.cumsum(new) - 1) % int(new.sum())  # leading members join the last group
-    n_g = int(new.sum())
-    counts = np.bincount(gid, minlength=n_g)
-    width = int(counts.max())
-    by_group = np.argsort(gid, kind="stable")
-    rank = np.arange(n_c) - np.concatenate([[0], np.cumsum(counts)[:-1]])[gid[by_group]]
-    members = np.empty((n_g, width), dtype=np.intp)
-    members[:, :] = c_sorted[by_group][np.concatenate([[0], np.cumsum(counts)[:-1]])][:, None]
-    members[gid[by_group], rank] = c_sorted[by_group]
-    group_gens = np.concatenate([ci[members], cj[members]], axis=1)  # (G, 2 width)
+    if new.all():  # the usual case: no two crossings at one point
+        gid = np.arange(n_c)
+        group_gens = np.column_stack([ci[c_sorted], cj[c_sorted]])
+    else:
+        gid, group_gens = _crossing_groups(new, c_sorted, ci, cj)
     c_pos = np.cumsum(is_c) - 1  # last crossing at or before each outline point
     prev_g = gid[c_pos % n_c]
     next_g = gid[(c_pos + 1) % n_c]
     cand = np.sort(np.concatenate([group_gens[prev_g], group_gens[next_g]], axis=1), axis=1)
     # piece s lies on edge pt_edge[s] from pt_u[s] to the next point's parameter (1 at a vertex)
     nxt = np.roll(np.arange(n_pts), -1)
-    u_b = np.where(pt_edge[nxt] == pt_edge, pt_u[nxt], 1.0)
-    u_m = 0.5 * (pt_u + u_b)
+    u_m = 0.5 * (pt_u + np.where(pt_edge[nxt] == pt_edge, pt_u[nxt], 1.0))
     k = pt_edge
+    seg = r1[k] - r0[k]
+    probe = r0[k] + u_m[:, None] * seg
+    dist2 = np.sum((pts_b[cand] - probe[:, None, :]) ** 2, axis=2)  # (S, K)
+    best = np.argmin(dist2, axis=1)  # ties: the lower index (cand is sorted)
+    rows = np.arange(n_pts)
+    owner: IntArray = cand[rows, best]
+    # near-ties (a piece along a bisector): decide by the offsets, as the crossing test did;
+    # the offsets' scale bounds their rounding, far below the 1e-9 margin
+    d_min = dist2[rows, best]
+    d_other = np.where(cand == owner[:, None], np.inf, dist2).min(axis=1)
+    scale2 = (np.sqrt(np.sum(seg * seg, axis=1)) + 2.0 * np.sqrt(d_other)) ** 2
+    near = np.nonzero(d_other - d_min <= 1e-9 * scale2)[0]
+    if len(near):
+        owner[near] = _owners_by_offsets(r0, r1, pts_b, cand[near], k[near], u_m[near])
+    return owner
+
+
+def _crossing_groups(
+    new: NDArray[np.bool_], c_sorted: IntArray, ci: IntArray, cj: IntArray
+) -> tuple[IntArray, IntArray]:
+    """(group of each sorted crossing (C,), generators of each group's crossings (G, 2 W),
+    padded with the first member's) for coincident crossings; new marks a group's start."""
+    n_c = len(c_sorted)
+    if not new.any():
+        new = new.copy()
+        new[0] = True
+    n_g = int(new.sum())
+    gid = (np.cumsum(new) - 1) % n_g  # leading members join the last group
+    counts = np.bincount(gid, minlength=n_g)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    by_group = np.argsort(gid, kind="stable")
+    rank = np.arange(n_c) - starts[gid[by_group]]
+    members = np.empty((n_g, int(counts.max())), dtype=np.intp)
+    members[:, :] = c_sorted[by_group][starts][:, None]
+    members[gid[by_group], rank] = c_sorted[by_group]
+    return gid, np.concatenate([ci[members], cj[members]], axis=1)
+
+
+def _owners_by_offsets(
+    r0: FloatArray, r1: FloatArray, pts_b: FloatArray, cand: IntArray, k: IntArray,
+    u_m: FloatArray,
+) -> IntArray:
+    """For pieces on edges k at parameter u_m: the candidate (S, K) that beats every other by
+    the interpolated offset and the tie rule (or, failing that, the most others)."""
     xa, ya = pts_b[cand, 0][:, :, None], pts_b[cand, 1][:, :, None]  # (S, K, 1)
     xb, yb = pts_b[cand, 0][:, None, :], pts_b[cand, 1][:, None, :]  # (S, 1, K)
     a, b = cand[:, :, None], cand[:, None, :]
@@ -193,5 +230,5 @@ def _outline_owners(
     beats = ~_on_b_side(off_m, a, b) | (a == b)  # a wins against b (or they are one generator)
     wins = beats.all(axis=2)
     best = np.where(wins.any(axis=1), np.argmax(wins, axis=1), np.argmax(beats.sum(axis=2), 1))
-    owner: IntArray = cand[np.arange(n_pts), best]
+    owner: IntArray = cand[np.arange(len(cand)), best]
     return owner
