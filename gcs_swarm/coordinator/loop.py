@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.coverage.task_motion import motion_for
+from gcs_swarm.geometry.jit import warm_up
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
 from gcs_swarm.mission.domain import Mission, SetpointForm, SurveyTask
@@ -126,6 +127,7 @@ class ControlLoop:
         )
         self.form: SetpointForm = form if form is not None else mission.control.setpoint
         self._partition = partition
+        warm_up()  # compile or load the partition kernels now, never in a control tick
 
     @property
     def task_end_s(self) -> float | None:
