@@ -112,6 +112,9 @@ class VehiclePlan:
     mode_tries: int = 0
     end_cmd: Command | None = None
     entered_setpoint_mode: bool = False
+    #: the last health verdict (`MissionPhases._unfit`) and the vehicle's status_seq it read
+    health: str | None = None
+    health_seq: int = -1
 
 
 class MissionPhases:
@@ -525,7 +528,7 @@ class MissionPhases:
         cfg = self.config
         for plan in self.plans.values():
             v = self.fleet.vehicles[plan.sys_id]
-            reason = self._unfit(v, now_s)
+            reason = self._health(plan, v, now_s)
             if plan.active and reason is not None:
                 self._drop(now_s, plan, reason)
                 if plan.sys_id not in self.lost_ids:
@@ -542,6 +545,17 @@ class MissionPhases:
                 plan.mode_cmd = self.fleet.command(plan.sys_id, spec, "offboard", now_s)
         if not self.active_ids():
             self._abort(now_s, "every vehicle lost", EXIT_NOT_COMPLETED, end_action=True)
+
+    def _health(self, plan: VehiclePlan, v: VehicleProxy, now_s: float) -> str | None:
+        """`_unfit`, re-evaluated only when a health message arrived (the link age is the one
+        input that changes with time alone): every tick reads every vehicle."""
+        if v.is_lost(now_s, self.config.link_timeout_s):
+            plan.health_seq = -1
+            return "heartbeat lost"
+        if v.status_seq != plan.health_seq:
+            plan.health_seq = v.status_seq
+            plan.health = self._unfit(v, now_s)
+        return plan.health
 
     def _unfit(self, v: VehicleProxy, now_s: float) -> str | None:
         cfg = self.config

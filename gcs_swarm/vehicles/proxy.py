@@ -96,6 +96,9 @@ class VehicleProxy:
         self.last_heartbeat_s: float | None = None
         self.first_heartbeat_s: float | None = None
         self.heartbeats = 0
+        #: counts the messages that carry health (HEARTBEAT, SYS_STATUS, BATTERY_STATUS,
+        #: EXTENDED_SYS_STATE): a per-tick health check re-reads a vehicle only when it moved
+        self.status_seq = 0
         #: the latest LOCAL_POSITION_NED x, y, z m, vx, vy, vz m/s (vehicle NED), as received:
         #: arrays and mission-frame vectors are built from it on first use, not per message
         self._local_ned: tuple[float, float, float, float, float, float] | None = None
@@ -134,6 +137,7 @@ class VehicleProxy:
             if header.srcComponent != self.component_id or msg.type == MAV_TYPE_GCS:
                 return  # only the autopilot's heartbeat carries mode/armed (MAVSDK rule)
             self._on_heartbeat(msg, now_s)
+            self.status_seq += 1
         elif msg_id == LOCAL_POSITION_NED:
             # the hot path (30-50 Hz per vehicle): store the floats, build arrays on use
             self._local_ned = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
@@ -153,6 +157,7 @@ class VehicleProxy:
                 self.quat_ned_frd_wxyz = _quat_from_euler(msg.roll, msg.pitch, msg.yaw)
                 self._rot_enu_cache = None
         elif msg_id == SYS_STATUS:
+            self.status_seq += 1
             self.sys_status_seen = True
             self.sensors_present = int(msg.onboard_control_sensors_present)
             self.sensors_health = int(msg.onboard_control_sensors_health)
@@ -161,11 +166,13 @@ class VehicleProxy:
             if self.battery.remaining_pct is None or remaining is not None:
                 self.battery = Battery(remaining, voltage)
         elif msg_id == BATTERY_STATUS:
+            self.status_seq += 1
             if msg.id == 0 and msg.battery_remaining >= 0:
                 cells = [v for v in msg.voltages if v != 0xFFFF]
                 voltage = sum(cells) / 1000.0 if cells else self.battery.voltage_v
                 self.battery = Battery(float(msg.battery_remaining), voltage)
         elif msg_id == EXTENDED_SYS_STATE:
+            self.status_seq += 1
             self.landed_state = int(msg.landed_state)
         elif msg_id == GPS_GLOBAL_ORIGIN:
             self._gps_origin = Origin(
