@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fake_px4 import FakePx4, spawn_origin
+from fake_px4 import FakePx4, run_session, spawn_origin
 
 from gcs_swarm.coordinator.phases import Phase, PhaseConfig
 from gcs_swarm.coordinator.session import CoordinatorSession, LogRow, TickRows
-from gcs_swarm.mavlink import FrameParser, Packer
 from gcs_swarm.mission.domain import (
     BarrierTask,
     ControlConfig,
@@ -34,28 +33,6 @@ def _mission(n: int, end_action: str = "land") -> tuple[Mission, list[list[float
     return mission, start
 
 
-def _run(session: CoordinatorSession, vehicles: list[FakePx4], t_end: float,
-         on_tick=None, dt: float = 0.05) -> float:
-    packer = Packer(245, 190)
-    parser = FrameParser()
-    by_id = {v.sys_id: v for v in vehicles}
-    t = 0.0
-    while t < t_end and not session.finished:
-        for v in vehicles:
-            for raw in v.step(t, dt):
-                for frame in parser.feed_datagram(raw):
-                    session.handle(frame.msg, t, source=("udp", v.sys_id))
-        for sid, msg in session.tick(t):
-            raw = packer.pack(msg)
-            for reply in by_id[sid].receive(raw, t):
-                for frame in parser.feed_datagram(reply):
-                    session.handle(frame.msg, t, source=("udp", sid))
-        if on_tick is not None:
-            on_tick(t)
-        t = round(t + dt, 6)
-    return t
-
-
 def test_full_mission_connect_to_land_with_offboard_order_and_separation() -> None:
     mission, start = _mission(3)
     vehicles = [FakePx4(i + 1, spawn_origin(ORIGIN, p)) for i, p in enumerate(start)]
@@ -68,7 +45,7 @@ def test_full_mission_connect_to_land_with_offboard_order_and_separation() -> No
             d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(3) * 1e9
             seps.append(d.min())
 
-    t = _run(session, vehicles, 200.0, watch)
+    t = run_session(session, vehicles, 200.0, watch)
     phases = session.phases
     texts = [e.text for e in phases.events]
     assert phases.phase is Phase.DONE and phases.exit_code == 0, texts
@@ -96,14 +73,14 @@ def test_vehicle_that_refuses_to_arm_is_dropped_and_quorum_decides() -> None:
     vehicles = [FakePx4(i + 1, spawn_origin(ORIGIN, p), refuse_arm=(i == 1))
                 for i, p in enumerate(start)]
     session = CoordinatorSession(mission, config=PhaseConfig(quorum=2, connect_timeout_s=5.0))
-    _run(session, vehicles, 200.0)
+    run_session(session, vehicles, 200.0)
     assert session.phases.phase is Phase.DONE
     assert any("vehicle 2 dropped: refused to arm (temporarily_rejected)" in e.text
                for e in session.phases.events)
     strict = CoordinatorSession(mission, config=PhaseConfig(connect_timeout_s=5.0))
     vehicles = [FakePx4(i + 1, spawn_origin(ORIGIN, p), refuse_arm=(i == 1))
                 for i, p in enumerate(start)]
-    _run(strict, vehicles, 200.0)
+    run_session(strict, vehicles, 200.0)
     assert strict.phases.exit_code == 1
     assert all(not v.armed for v in vehicles)  # nobody left armed on the ground
 
@@ -127,7 +104,7 @@ def test_lost_vehicle_is_dropped_and_neighbours_repartition_within_a_second() ->
                 and cmd.sys_ids == (1, 2):
             marks["repartitioned"] = t
 
-    _run(session, vehicles, 300.0, kill_and_watch)
+    run_session(session, vehicles, 300.0, kill_and_watch)
     assert session.phases.phase is Phase.DONE and session.phases.lost_ids == [3]
     # 3 s after the last 1 Hz heartbeat, which came up to 1 s before the kill
     assert 2.0 <= marks["dropped"] - marks["killed"] <= 3.1
