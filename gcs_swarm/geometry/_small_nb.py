@@ -18,14 +18,10 @@ interpolated offset says "i's side" against every j.
 
 from __future__ import annotations
 
-import os
-import tempfile
-from typing import Any
-
 import numpy as np
-from numba import njit
-from numba.core import config
 from numpy.typing import NDArray
+
+from gcs_swarm.geometry._nb_cache import njit_cached
 
 _BIG = 1e200  # "no bound", finite
 _TINY = 5e-324  # smallest subnormal: moves an exact zero off a bisector, changes nothing else
@@ -156,25 +152,4 @@ def _kernel_py(
     return 0.5 * area2, mom6 / 6.0, edge_len, min_sep2
 
 
-def _compile_cached() -> Any:
-    """The njit dispatcher, cached on disk: next to this file if that is writable, else in
-    numba's user-wide cache (or NUMBA_CACHE_DIR if set); if no location is writable, in a
-    per-user directory under the system temp dir, and failing that, without a disk cache.
-    error_model="numpy": x / 0 gives inf (as in the numpy kernel), never raises."""
-    try:
-        return njit(cache=True, nogil=True, error_model="numpy")(_kernel_py)
-    except RuntimeError:  # "cannot cache function ...: no locator available"
-        pass
-    saved = config.CACHE_DIR  # type: ignore[attr-defined]  # set at run time from the env
-    try:
-        # read when the locator is chosen, i.e. inside njit(cache=True)
-        tmp = os.path.join(tempfile.gettempdir(), f"gcs_swarm-numba-{os.getuid()}")
-        config.CACHE_DIR = tmp  # type: ignore[attr-defined]
-        return njit(cache=True, nogil=True, error_model="numpy")(_kernel_py)
-    except (RuntimeError, OSError):
-        return njit(nogil=True, error_model="numpy")(_kernel_py)
-    finally:
-        config.CACHE_DIR = saved  # type: ignore[attr-defined]
-
-
-small_kernel = _compile_cached()
+small_kernel = njit_cached(_kernel_py)

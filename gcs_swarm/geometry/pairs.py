@@ -13,6 +13,7 @@ neighbours of the unbounded diagram (extra pairs are harmless: their edge comes 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +24,10 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 
 SMALL_N = 12
+
+PairsFn = Callable[[NDArray[np.intc], NDArray[np.intc]], tuple[IntArray, IntArray, IntArray]]
+EdgeArrays = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+ArraysFn = Callable[[FloatArray, IntArray, IntArray, IntArray], EdgeArrays]
 
 
 @dataclass(frozen=True)
@@ -46,16 +51,22 @@ class EdgeSet:
     degenerate: bool
 
 
-def _candidates(pts: FloatArray) -> tuple[IntArray, IntArray, IntArray, bool]:
-    n = len(pts)
-    if n <= SMALL_N:
-        i, j = np.triu_indices(n, k=1)
-        return i, j, np.broadcast_to(np.arange(n), (len(i), n)), False
+def delaunay(pts: FloatArray) -> Delaunay | None:
+    """Qhull's triangulation of pts (N > 2, 2), or None for collinear input (Qhull refuses
+    it)."""
     try:
-        tri = Delaunay(pts)
+        return Delaunay(pts)
     except QhullError:
-        return _collinear_candidates(pts)
-    simp, nb = tri.simplices, tri.neighbors
+        return None
+
+
+def delaunay_pairs(
+    simplices: NDArray[np.intc], neighbors: NDArray[np.intc]
+) -> tuple[IntArray, IntArray, IntArray]:
+    """Delaunay edges (i, j) (E,), each once, with their constraints (E, 2): the vertex
+    opposite in the triangle that lists the edge and the one opposite in its neighbour (i,
+    meaning "none", on the hull). Order: per side 0, 1, 2 of the triangles, by triangle."""
+    simp, nb = simplices, neighbors
     ntri = len(simp)
     ei = np.concatenate([simp[:, 1], simp[:, 2], simp[:, 0]])
     ej = np.concatenate([simp[:, 2], simp[:, 0], simp[:, 1]])
@@ -64,7 +75,25 @@ def _candidates(pts: FloatArray) -> tuple[IntArray, IntArray, IntArray, bool]:
     keep = (nbr < 0) | (np.tile(np.arange(ntri), 3) < nbr)
     ei, ej, opp, nbr = ei[keep], ej[keep], opp[keep], nbr[keep]
     opp2 = np.where(nbr >= 0, simp[nbr].sum(axis=1) - ei - ej, ei)  # ei = "no constraint"
-    return ei, ej, np.column_stack([opp, opp2]), len(tri.coplanar) > 0
+    cand: IntArray = np.column_stack([opp, opp2]).astype(np.intp)
+    return ei.astype(np.intp), ej.astype(np.intp), cand
+
+
+def candidates(
+    pts: FloatArray, pairs_fn: PairsFn = delaunay_pairs
+) -> tuple[IntArray, IntArray, IntArray, bool]:
+    """Candidate pairs (i, j) (E,), their constraint generators (E, K) and whether Qhull
+    dropped coincident points (see the module docstring for the three cases); pairs_fn turns
+    Qhull's simplices and neighbours into pairs (`delaunay_pairs` or its compiled twin)."""
+    n = len(pts)
+    if n <= SMALL_N:
+        i, j = np.triu_indices(n, k=1)
+        return i, j, np.broadcast_to(np.arange(n), (len(i), n)), False
+    tri = delaunay(pts)
+    if tri is None:
+        return _collinear_candidates(pts)
+    ei, ej, cand = pairs_fn(tri.simplices, tri.neighbors)
+    return ei, ej, cand, len(tri.coplanar) > 0
 
 
 def _collinear_candidates(pts: FloatArray) -> tuple[IntArray, IntArray, IntArray, bool]:
@@ -85,9 +114,19 @@ def _collinear_candidates(pts: FloatArray) -> tuple[IntArray, IntArray, IntArray
     return np.concatenate(ii), np.concatenate(jj), np.concatenate(cc), False
 
 
-def voronoi_edges(pts_b: FloatArray) -> EdgeSet:
-    """Candidate pairs of generators pts_b (N >= 2, 2) and their Voronoi edge extents."""
-    i, j, cand, degenerate = _candidates(pts_b)
+def voronoi_edges(
+    pts_b: FloatArray, pairs_fn: PairsFn = delaunay_pairs, arrays_fn: ArraysFn | None = None
+) -> EdgeSet:
+    """Candidate pairs of generators pts_b (N >= 2, 2) and their Voronoi edge extents.
+    pairs_fn, arrays_fn: `delaunay_pairs` and `edge_arrays` or their compiled twins."""
+    i, j, cand, degenerate = candidates(pts_b, pairs_fn)
+    mid, nrm, tan, s_lo, s_hi, sep = (arrays_fn or edge_arrays)(pts_b, i, j, cand)
+    return EdgeSet(i, j, mid, nrm, tan, s_lo, s_hi, sep, degenerate)
+
+
+def edge_arrays(pts_b: FloatArray, i: IntArray, j: IntArray, cand: IntArray) -> EdgeArrays:
+    """(mid, nrm, tan, s_lo, s_hi, sep) of `EdgeSet` for pairs (i, j) (E,) with constraint
+    generators cand (E, K)."""
     x, y = pts_b[:, 0], pts_b[:, 1]
     xi, yi, xj, yj = x[i], y[i], x[j], y[j]
     dx, dy = xj - xi, yj - yi
@@ -112,4 +151,4 @@ def voronoi_edges(pts_b: FloatArray) -> EdgeSet:
     blocked = ((a == 0.0) & (b < 0.0)).any(axis=1) | (sep == 0.0)
     s_lo[blocked] = np.inf
     s_hi[blocked] = -np.inf
-    return EdgeSet(i, j, mid, nrm, tan, s_lo, s_hi, sep, degenerate)
+    return mid, nrm, tan, s_lo, s_hi, sep

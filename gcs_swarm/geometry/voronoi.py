@@ -5,7 +5,8 @@ Two entry points that give the same answer:
 - `partition_swarm`: the whole swarm at once (the coordinator's fast path). Candidate
   neighbour pairs from Delaunay (all pairs for small n), masses and centroids by boundary
   integration (`moments`), cell rings by vectorised half-plane clipping (`clip`) only when
-  asked for (`want_cells=True`) or when a density needs them.
+  asked for (`want_cells=True`) or when a density needs them. Pairs, edge extents and
+  moments run as numba kernels when numba is available (`jit`; numpy references otherwise).
 - `cell_of_vehicle`: one vehicle's cell from only the vehicles within its communication range
   r_c (eq. 2: 3D distance), what an onboard agent would run.
 
@@ -25,9 +26,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gcs_swarm.geometry.clip import clean_ring, clip_rings
-from gcs_swarm.geometry.jit import small_moments
-from gcs_swarm.geometry.moments import cell_moments
-from gcs_swarm.geometry.pairs import SMALL_N, EdgeSet, voronoi_edges
+from gcs_swarm.geometry.jit import general_edges, general_moments, small_moments
+from gcs_swarm.geometry.pairs import SMALL_N, EdgeSet
 from gcs_swarm.geometry.quadrature import Density, polygon_mass_centroid, ring_moments
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.small import SmallRegion, upper_pairs
@@ -82,7 +82,7 @@ def _edges_without_ties(region: PlanarRegion, pts_b: FloatArray) -> tuple[FloatA
     """Candidate edges of the generators, spreading coincident ones apart first if needed."""
     tol = tie_tol_m(region)
     for _ in range(4):
-        edges = voronoi_edges(pts_b)
+        edges = general_edges(pts_b)
         if not edges.degenerate and (len(edges.sep) == 0 or edges.sep.min() >= tol):
             return pts_b, edges
         pts_b, _ = break_ties(region, pts_b)
@@ -178,7 +178,7 @@ def partition_swarm(
         pairs = ij_up[edge_len.take(flat_up) > min_len]
     else:
         pts_b, edges = _edges_without_ties(region, pts_b)
-        mass, moment, shared = cell_moments(poly, pts_b, edges, min_len)
+        mass, moment, shared = general_moments(poly, pts_b, edges, min_len)
         pairs = np.column_stack([edges.i[shared], edges.j[shared]])
     cells: list[FloatArray] = []
     if want_cells or density is not None:

@@ -80,12 +80,14 @@ def test_kernel_compiles_once_and_is_cached_on_disk(nb_kernel):
     assert jit.backend() == "numba"
 
 
-def test_partition_falls_back_to_numpy_without_numba(monkeypatch):
+@pytest.mark.parametrize("n", [10, 100])
+def test_partition_falls_back_to_numpy_without_numba(monkeypatch, n):
     region = PlanarRegion(place(U_SHAPE_B, np.eye(3), np.zeros(3)))
-    pos = generators_in_box(region, 10, np.random.default_rng(5))
+    pos = generators_in_box(region, n, np.random.default_rng(5))
     expected = partition_swarm(region, pos, want_cells=False)
     monkeypatch.setitem(sys.modules, "numba", None)  # `import numba` raises ImportError
-    monkeypatch.delitem(sys.modules, "gcs_swarm.geometry._small_nb", raising=False)
+    for module in ("_small_nb", "_general_nb", "_nb_cache"):
+        monkeypatch.delitem(sys.modules, f"gcs_swarm.geometry.{module}", raising=False)
     monkeypatch.setattr(jit, "_state", {})
     assert jit.backend() == "numpy"
     assert warm_up() >= 0.0

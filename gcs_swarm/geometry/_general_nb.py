@@ -1,0 +1,468 @@
+"""The general path (n > SMALL_N) of `pairs` and `moments` as scalar loops, compiled by numba
+(imported lazily by `jit`; importing this module imports numba and may compile or load the
+kernels).
+
+Three kernels, each the same arithmetic as its numpy reference (which stays the reference
+they are tested against), in the same order wherever a discrete decision reads the result:
+
+- `pairs_kernel` = `pairs.delaunay_pairs`: Delaunay edges and their two constraints;
+- `edges_kernel` = the arrays of `pairs.edge_set`: bisector midpoint, normal, tangent,
+  Voronoi edge extent (s_lo, s_hi) and separation;
+- `moments_kernel` = `moments.cell_moments`: (a) each bisector's crossings with the outline
+  (sides by the offset (q - m_ij) . (p_j - p_i) and the lower-index tie rule), sorted along
+  the bisector and paired into in-region intervals clipped to the Voronoi edge; (b) the
+  outline split at the crossings that lie on Voronoi edges, sorted by (edge, parameter) with a
+  vertex before a crossing at the same place, each piece owned by the nearest generator among
+  those of the crossing groups at its ends, near-ties decided by the interpolated offsets.
+
+numpy's vectorised version allocates E x l and S x K x K arrays and costs ~40 numpy calls
+(~0.4 ms at n = 100); here one pass per edge and one over the outline, no temporaries beyond
+O(E + l + crossings).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs_swarm.geometry._nb_cache import njit_cached
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+_GROUP_TOL_U = 1e-9  # as `moments._GROUP_TOL_U`: crossings closer than this are one point
+
+
+def _pairs_py(
+    simp: NDArray[np.intc], nb: NDArray[np.intc]
+) -> tuple[IntArray, IntArray, IntArray]:
+    """`pairs.delaunay_pairs`: (i (E,), j (E,), constraints (E, 2)) of Qhull's simplices and
+    neighbors (T, 3)."""
+    ntri = simp.shape[0]
+    ne = 0
+    for side in range(3):
+        for t in range(ntri):
+            if nb[t, side] < 0 or t < nb[t, side]:
+                ne += 1
+    ei = np.empty(ne, dtype=np.intp)
+    ej = np.empty(ne, dtype=np.intp)
+    cand = np.empty((ne, 2), dtype=np.intp)
+    e = 0
+    for side in range(3):
+        for t in range(ntri):
+            other = nb[t, side]
+            if other >= 0 and t >= other:
+                continue
+            a = simp[t, (side + 1) % 3]
+            b = simp[t, (side + 2) % 3]
+            ei[e] = a
+            ej[e] = b
+            cand[e, 0] = simp[t, side]
+            if other >= 0:
+                cand[e, 1] = simp[other, 0] + simp[other, 1] + simp[other, 2] - a - b
+            else:
+                cand[e, 1] = a  # "no constraint"
+            e += 1
+    return ei, ej, cand
+
+
+def _edges_py(
+    pts: FloatArray, ei: IntArray, ej: IntArray, cand: IntArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """`pairs.edge_set`'s arrays: (mid (E, 2), nrm (E, 2), tan (E, 2), s_lo (E,), s_hi (E,),
+    sep (E,)) of pairs (ei, ej) with constraint generators cand (E, K)."""
+    ne = ei.shape[0]
+    kc = cand.shape[1]
+    mid = np.empty((ne, 2))
+    nrm = np.empty((ne, 2))
+    tan = np.empty((ne, 2))
+    s_lo = np.empty(ne)
+    s_hi = np.empty(ne)
+    sep = np.empty(ne)
+    for e in range(ne):
+        i = ei[e]
+        j = ej[e]
+        xi = pts[i, 0]
+        yi = pts[i, 1]
+        xj = pts[j, 0]
+        yj = pts[j, 1]
+        dx = xj - xi
+        dy = yj - yi
+        d = np.hypot(dx, dy)
+        inv = 1.0 / (d if d > 0.0 else 1.0)
+        nx = dx * inv
+        ny = dy * inv
+        mid[e, 0] = 0.5 * (xi + xj)
+        mid[e, 1] = 0.5 * (yi + yj)
+        nrm[e, 0] = nx
+        nrm[e, 1] = ny
+        tan[e, 0] = -ny
+        tan[e, 1] = nx
+        sep[e] = d
+        lo = -np.inf
+        hi = np.inf
+        blocked = d == 0.0
+        for c in range(kc):
+            k = cand[e, c]
+            if k in (i, j):
+                continue  # i, j (or "none") constrain nothing
+            xk = pts[k, 0]
+            yk = pts[k, 1]
+            wx = xk - xi
+            wy = yk - yi
+            a = wy * nx - wx * ny
+            b = 0.5 * ((xk - xj) * wx + (yk - yj) * wy)
+            if a > 0.0:
+                hi = min(hi, b / a)
+            elif a < 0.0:
+                lo = max(lo, b / a)
+            elif b < 0.0:
+                blocked = True
+        if blocked:
+            lo = np.inf
+            hi = -np.inf
+        s_lo[e] = lo
+        s_hi[e] = hi
+    return mid, nrm, tan, s_lo, s_hi, sep
+
+
+def _moments_py(
+    poly: FloatArray, pts: FloatArray, ei: IntArray, ej: IntArray, mid: FloatArray,
+    tan: FloatArray, s_lo: FloatArray, s_hi: FloatArray, min_edge_len_m: float,
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """`moments.cell_moments`: (mass (N,) m^2, first moment about each generator (N, 2) m^3,
+    bounded-neighbour mask (E,)). poly: (l, 2) CCW outline; pts: (N, 2) distinct generators;
+    the pairs' bisector data as in `pairs.EdgeSet`."""
+    n = pts.shape[0]
+    l = poly.shape[0]
+    ne = ei.shape[0]
+    area2 = np.zeros(n)
+    mom_x = np.zeros(n)
+    mom_y = np.zeros(n)
+    length_e = np.zeros(ne)
+    seg_x = np.empty(l)
+    seg_y = np.empty(l)
+    for v in range(l):
+        w = v + 1 if v + 1 < l else 0
+        seg_x[v] = poly[w, 0] - poly[v, 0]
+        seg_y[v] = poly[w, 1] - poly[v, 1]
+    tol_s = 1e-9 * max(poly[:, 0].max() - poly[:, 0].min(), poly[:, 1].max() - poly[:, 1].min())
+    d0 = np.empty(l)
+    side = np.empty(l, dtype=np.bool_)
+    s_buf = np.empty(l)
+    # crossings on Voronoi edges, in (pair, outline edge) order: outline edge, u, generators
+    cap = 2 * l + ne
+    c_k = np.empty(cap, dtype=np.intp)
+    c_u = np.empty(cap)
+    c_i = np.empty(cap, dtype=np.intp)
+    c_j = np.empty(cap, dtype=np.intp)
+    n_c = 0
+
+    # (a) each bisector's pieces inside the region, clipped to its Voronoi edge
+    for e in range(ne):
+        i = ei[e]
+        j = ej[e]
+        xa = pts[i, 0]
+        ya = pts[i, 1]
+        xb = pts[j, 0]
+        yb = pts[j, 1]
+        dx = xb - xa
+        dy = yb - ya
+        hx = 0.5 * (xa + xb)
+        hy = 0.5 * (ya + yb)
+        mx = mid[e, 0]
+        my = mid[e, 1]
+        tx = tan[e, 0]
+        ty = tan[e, 1]
+        mt = mx * tx + my * ty
+        lo_e = s_lo[e]
+        hi_e = s_hi[e]
+        for v in range(l):
+            d = (poly[v, 0] - hx) * dx + (poly[v, 1] - hy) * dy
+            d0[v] = d
+            side[v] = d > 0.0 or (d == 0.0 and j < i)
+        nx_s = 0
+        for v in range(l):
+            w = v + 1 if v + 1 < l else 0
+            if side[v] == side[w]:
+                continue
+            u = min(max(d0[v] / (d0[v] - d0[w]), 0.0), 1.0)
+            s = (tx * poly[v, 0] + ty * poly[v, 1]) + u * (tx * seg_x[v] + ty * seg_y[v]) - mt
+            # insertion into the sorted crossings along the bisector
+            p = nx_s
+            while p > 0 and s_buf[p - 1] > s:
+                s_buf[p] = s_buf[p - 1]
+                p -= 1
+            s_buf[p] = s
+            nx_s += 1
+            if lo_e - tol_s <= s <= hi_e + tol_s:
+                if n_c == cap:
+                    cap *= 2
+                    c_k = _grow_int(c_k, cap)
+                    c_u = _grow_float(c_u, cap)
+                    c_i = _grow_int(c_i, cap)
+                    c_j = _grow_int(c_j, cap)
+                c_k[n_c] = v
+                c_u[n_c] = u
+                c_i[n_c] = i
+                c_j[n_c] = j
+                n_c += 1
+        length = 0.0
+        quad = 0.0
+        for m in range(nx_s // 2):
+            lo = max(s_buf[2 * m], lo_e)
+            hi = min(s_buf[2 * m + 1], hi_e)
+            if hi > lo:
+                length += hi - lo
+                quad += hi * hi - lo * lo
+        length_e[e] = length
+        if length == 0.0:
+            continue
+        # sums about each cell's own generator; j traverses the piece reversed
+        rx = mx - xa
+        ry = my - ya
+        k_mt = rx * ty - ry * tx
+        area2[i] += k_mt * length
+        mom_x[i] += k_mt * (2.0 * rx * length + tx * quad)
+        mom_y[i] += k_mt * (2.0 * ry * length + ty * quad)
+        rx = mx - xb
+        ry = my - yb
+        k_mt = -(rx * ty - ry * tx)
+        area2[j] += k_mt * length
+        mom_x[j] += k_mt * (2.0 * rx * length + tx * quad)
+        mom_y[j] += k_mt * (2.0 * ry * length + ty * quad)
+
+    # (b) the outline, split at those crossings; a crossing at u = 1 starts the next edge
+    for c in range(n_c):
+        if c_u[c] >= 1.0:
+            c_k[c] = c_k[c] + 1 if c_k[c] + 1 < l else 0
+            c_u[c] = 0.0
+    n_pts = l + n_c
+    # points sorted by (edge, u), a vertex first, crossings stable in their order above
+    per_edge = np.zeros(l + 1, dtype=np.intp)
+    for c in range(n_c):
+        per_edge[c_k[c] + 1] += 1
+    start = np.empty(l, dtype=np.intp)
+    acc = 0
+    for k in range(l):
+        start[k] = acc + k  # the vertex's slot
+        acc += per_edge[k + 1]
+    pt_edge = np.empty(n_pts, dtype=np.intp)
+    pt_u = np.empty(n_pts)
+    pt_c = np.full(n_pts, -1, dtype=np.intp)  # crossing at the point, -1 for a vertex
+    fill = np.empty(l, dtype=np.intp)
+    for k in range(l):
+        for p in range(start[k], start[k] + 1 + per_edge[k + 1]):
+            pt_edge[p] = k
+        pt_u[start[k]] = 0.0
+        fill[k] = start[k] + 1
+    for c in range(n_c):
+        k = c_k[c]
+        p = fill[k]
+        fill[k] += 1
+        while p > start[k] + 1 and pt_u[p - 1] > c_u[c]:  # stable insertion by u
+            pt_u[p] = pt_u[p - 1]
+            pt_c[p] = pt_c[p - 1]
+            p -= 1
+        pt_u[p] = c_u[c]
+        pt_c[p] = c
+    q_x = np.empty(n_pts)
+    q_y = np.empty(n_pts)
+    for p in range(n_pts):
+        k = pt_edge[p]
+        if pt_c[p] < 0:
+            q_x[p] = poly[k, 0]
+            q_y[p] = poly[k, 1]
+        else:
+            q_x[p] = poly[k, 0] + pt_u[p] * seg_x[k]
+            q_y[p] = poly[k, 1] + pt_u[p] * seg_y[k]
+    owner = np.empty(n_pts, dtype=np.intp)
+    if n_c == 0:
+        px = 0.5 * (poly[0, 0] + poly[1 % l, 0])
+        py = 0.5 * (poly[0, 1] + poly[1 % l, 1])
+        best = 0
+        best_d = np.inf
+        for g in range(n):
+            dd = (pts[g, 0] - px) * (pts[g, 0] - px) + (pts[g, 1] - py) * (pts[g, 1] - py)
+            if dd < best_d:
+                best_d = dd
+                best = g
+        owner[:] = best
+    else:
+        _outline_owners(poly, seg_x, seg_y, pts, c_i, c_j, pt_edge, pt_u, pt_c, n_c, owner)
+    for p in range(n_pts):
+        nxt = p + 1 if p + 1 < n_pts else 0
+        g = owner[p]
+        ax = q_x[p] - pts[g, 0]
+        ay = q_y[p] - pts[g, 1]
+        bx = q_x[nxt] - pts[g, 0]
+        by = q_y[nxt] - pts[g, 1]
+        cr = ax * by - ay * bx
+        area2[g] += cr
+        mom_x[g] += (ax + bx) * cr
+        mom_y[g] += (ay + by) * cr
+    mass = 0.5 * area2
+    moment = np.empty((n, 2))
+    for g in range(n):
+        moment[g, 0] = mom_x[g] / 6.0
+        moment[g, 1] = mom_y[g] / 6.0
+    shared = length_e > min_edge_len_m
+    return mass, moment, shared
+
+
+def _grow_int(a: IntArray, cap: int) -> IntArray:
+    out = np.empty(cap, dtype=np.intp)
+    out[: a.shape[0]] = a
+    return out
+
+
+def _grow_float(a: FloatArray, cap: int) -> FloatArray:
+    out = np.empty(cap)
+    out[: a.shape[0]] = a
+    return out
+
+
+def _outline_owners(
+    poly: FloatArray, seg_x: FloatArray, seg_y: FloatArray, pts: FloatArray, c_i: IntArray,
+    c_j: IntArray, pt_edge: IntArray, pt_u: FloatArray, pt_c: IntArray, n_c: int,
+    owner: IntArray,
+) -> None:
+    """`moments._outline_owners` into owner (S,): candidates are the generators of the crossing
+    groups before and after each piece (coincident crossings, cyclically, are one group), the
+    owner the nearest to the piece's midpoint, near-ties by the interpolated offsets."""
+    l = poly.shape[0]
+    n_pts = pt_edge.shape[0]
+    c_sorted = np.empty(n_c, dtype=np.intp)
+    m = 0
+    for p in range(n_pts):
+        if pt_c[p] >= 0:
+            c_sorted[m] = pt_c[p]
+            m += 1
+    # groups: a new one where the outline position jumps by more than the tolerance
+    gpos = np.empty(n_c)
+    m = 0
+    for p in range(n_pts):
+        if pt_c[p] >= 0:
+            gpos[m] = pt_edge[p] + pt_u[p]
+            m += 1
+    new = np.empty(n_c, dtype=np.bool_)
+    n_g = 0
+    for m in range(n_c):
+        prev = gpos[m - 1] if m > 0 else gpos[n_c - 1] - l
+        new[m] = gpos[m] - prev > _GROUP_TOL_U
+        if new[m]:
+            n_g += 1
+    if n_g == 0:
+        new[0] = True
+        n_g = 1
+    gid = np.empty(n_c, dtype=np.intp)
+    run = -1
+    for m in range(n_c):
+        if new[m]:
+            run += 1
+        gid[m] = run if run >= 0 else n_g - 1  # leading members join the last group
+    counts = np.zeros(n_g, dtype=np.intp)
+    for m in range(n_c):
+        counts[gid[m]] += 1
+    width = counts.max()
+    # members of each group in outline order (the last group's leading members first, as
+    # numpy's stable argsort by group puts them), padded with the group's first member
+    members = np.empty((n_g, width), dtype=np.intp)
+    filled = np.zeros(n_g, dtype=np.intp)
+    for m in range(n_c):
+        g = gid[m]
+        members[g, filled[g]] = c_sorted[m]
+        filled[g] += 1
+    for g in range(n_g):
+        for r in range(filled[g], width):
+            members[g, r] = members[g, 0]
+    kk = 4 * width
+    cand = np.empty(kk, dtype=np.intp)
+    dist2 = np.empty(kk)
+    c_pos = -1
+    for p in range(n_pts):
+        if pt_c[p] >= 0:
+            c_pos += 1
+        prev_g = gid[c_pos if c_pos >= 0 else n_c - 1]
+        next_g = gid[c_pos + 1 if c_pos + 1 < n_c else 0]
+        for r in range(width):
+            cand[r] = c_i[members[prev_g, r]]
+            cand[width + r] = c_j[members[prev_g, r]]
+            cand[2 * width + r] = c_i[members[next_g, r]]
+            cand[3 * width + r] = c_j[members[next_g, r]]
+        cand.sort()
+        nxt = p + 1 if p + 1 < n_pts else 0
+        k = pt_edge[p]
+        u_m = 0.5 * (pt_u[p] + (pt_u[nxt] if pt_edge[nxt] == k else 1.0))
+        sx = seg_x[k]
+        sy = seg_y[k]
+        probe_x = poly[k, 0] + u_m * sx
+        probe_y = poly[k, 1] + u_m * sy
+        best = 0
+        for r in range(kk):
+            g = cand[r]
+            ex = pts[g, 0] - probe_x
+            ey = pts[g, 1] - probe_y
+            dist2[r] = ex * ex + ey * ey
+            if dist2[r] < dist2[best]:
+                best = r
+        win = cand[best]
+        d_min = dist2[best]
+        d_other = np.inf
+        for r in range(kk):
+            if cand[r] != win and dist2[r] < d_other:
+                d_other = dist2[r]
+        scale = np.sqrt(sx * sx + sy * sy) + 2.0 * np.sqrt(d_other)
+        scale2 = scale * scale
+        if d_other - d_min <= 1e-9 * scale2:  # a piece along a bisector: offsets decide
+            w = k + 1 if k + 1 < l else 0
+            win = _owner_by_offsets(poly[k, 0], poly[k, 1], poly[w, 0], poly[w, 1], u_m, pts,
+                                    cand)
+        owner[p] = win
+
+
+def _owner_by_offsets(
+    r0x: float, r0y: float, r1x: float, r1y: float, u_m: float, pts: FloatArray,
+    cand: IntArray,
+) -> int:
+    """`moments._owners_by_offsets` for one piece: the candidate that beats every other by the
+    offset interpolated at u_m and the tie rule, or failing that the one that beats most."""
+    kk = cand.shape[0]
+    best_count = -1
+    best = 0
+    for p in range(kk):
+        a = cand[p]
+        xa = pts[a, 0]
+        ya = pts[a, 1]
+        count = 0
+        for r in range(kk):
+            b = cand[r]
+            if a == b:
+                count += 1
+                continue
+            xb = pts[b, 0]
+            yb = pts[b, 1]
+            dx = xb - xa
+            dy = yb - ya
+            hx = 0.5 * (xa + xb)
+            hy = 0.5 * (ya + yb)
+            off0 = (r0x - hx) * dx + (r0y - hy) * dy
+            off1 = (r1x - hx) * dx + (r1y - hy) * dy
+            off_m = (1.0 - u_m) * off0 + u_m * off1
+            if not (off_m > 0.0 or (off_m == 0.0 and b < a)):
+                count += 1
+        if count == kk:
+            return a
+        if count > best_count:
+            best_count = count
+            best = p
+    return cand[best]
+
+
+pairs_kernel = njit_cached(_pairs_py)
+edges_kernel = njit_cached(_edges_py)
+_grow_int = njit_cached(_grow_int)
+_grow_float = njit_cached(_grow_float)
+_owner_by_offsets = njit_cached(_owner_by_offsets)
+_outline_owners = njit_cached(_outline_owners)
+moments_kernel = njit_cached(_moments_py)
