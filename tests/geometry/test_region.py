@@ -43,8 +43,11 @@ def test_transforms_round_trip(region, seed):
     homog = np.column_stack([pos, np.ones(len(pos))])
     np.testing.assert_allclose((region.T_b_from_world @ homog.T).T[:, :3], region.to_b(pos),
                                atol=1e-12 * 400)
+    # rotation to 1e-12; the translation to 1e-12 relative to the region's distance from
+    # the world origin (its frame's translation is that big)
+    scale = 1.0 + float(np.linalg.norm(region.T_world_from_b[:3, 3]))
     np.testing.assert_allclose(region.T_world_from_b @ region.T_b_from_world, np.eye(4),
-                               atol=1e-12)
+                               atol=1e-12 * scale)
     # the outline maps back onto the vertices, which lie in the plane z̄ = 0
     np.testing.assert_allclose(np.abs(region.to_b(region.vertices_m)[:, 2]), 0, atol=1e-9)
     assert shapely.Polygon(region.polygon_b).exterior.is_ccw
