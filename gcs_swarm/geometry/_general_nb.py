@@ -146,16 +146,21 @@ def _moments_py(
         w = v + 1 if v + 1 < l else 0
         seg_x[v] = poly[w, 0] - poly[v, 0]
         seg_y[v] = poly[w, 1] - poly[v, 1]
-    tol_s = 1e-9 * max(poly[:, 0].max() - poly[:, 0].min(), poly[:, 1].max() - poly[:, 1].min())
+    lo_x = hi_x = poly[0, 0]
+    lo_y = hi_y = poly[0, 1]
+    for v in range(l):
+        lo_x = min(lo_x, poly[v, 0])
+        hi_x = max(hi_x, poly[v, 0])
+        lo_y = min(lo_y, poly[v, 1])
+        hi_y = max(hi_y, poly[v, 1])
+    tol_s = 1e-9 * max(hi_x - lo_x, hi_y - lo_y)
     d0 = np.empty(l)
     side = np.empty(l, dtype=np.bool_)
     s_buf = np.empty(l)
     # crossings on Voronoi edges, in (pair, outline edge) order: outline edge, u, generators
     cap = 2 * l + ne
-    c_k = np.empty(cap, dtype=np.intp)
+    c_kij = np.empty((cap, 3), dtype=np.intp)  # outline edge, i, j
     c_u = np.empty(cap)
-    c_i = np.empty(cap, dtype=np.intp)
-    c_j = np.empty(cap, dtype=np.intp)
     n_c = 0
 
     # (a) each bisector's pieces inside the region, clipped to its Voronoi edge
@@ -196,16 +201,18 @@ def _moments_py(
             s_buf[p] = s
             nx_s += 1
             if lo_e - tol_s <= s <= hi_e + tol_s:
-                if n_c == cap:
+                if n_c == cap:  # grow (inline: a helper costs a compile)
                     cap *= 2
-                    c_k = _grow_int(c_k, cap)
-                    c_u = _grow_float(c_u, cap)
-                    c_i = _grow_int(c_i, cap)
-                    c_j = _grow_int(c_j, cap)
-                c_k[n_c] = v
+                    kij_new = np.empty((cap, 3), dtype=np.intp)
+                    kij_new[:n_c] = c_kij[:n_c]
+                    c_kij = kij_new
+                    u_new = np.empty(cap)
+                    u_new[:n_c] = c_u[:n_c]
+                    c_u = u_new
+                c_kij[n_c, 0] = v
+                c_kij[n_c, 1] = i
+                c_kij[n_c, 2] = j
                 c_u[n_c] = u
-                c_i[n_c] = i
-                c_j[n_c] = j
                 n_c += 1
         length = 0.0
         quad = 0.0
@@ -235,13 +242,13 @@ def _moments_py(
     # (b) the outline, split at those crossings; a crossing at u = 1 starts the next edge
     for c in range(n_c):
         if c_u[c] >= 1.0:
-            c_k[c] = c_k[c] + 1 if c_k[c] + 1 < l else 0
+            c_kij[c, 0] = c_kij[c, 0] + 1 if c_kij[c, 0] + 1 < l else 0
             c_u[c] = 0.0
     n_pts = l + n_c
     # points sorted by (edge, u), a vertex first, crossings stable in their order above
     per_edge = np.zeros(l + 1, dtype=np.intp)
     for c in range(n_c):
-        per_edge[c_k[c] + 1] += 1
+        per_edge[c_kij[c, 0] + 1] += 1
     start = np.empty(l, dtype=np.intp)
     acc = 0
     for k in range(l):
@@ -257,7 +264,7 @@ def _moments_py(
         pt_u[start[k]] = 0.0
         fill[k] = start[k] + 1
     for c in range(n_c):
-        k = c_k[c]
+        k = c_kij[c, 0]
         p = fill[k]
         fill[k] += 1
         while p > start[k] + 1 and pt_u[p - 1] > c_u[c]:  # stable insertion by u
@@ -289,7 +296,7 @@ def _moments_py(
                 best = g
         owner[:] = best
     else:
-        _outline_owners(poly, seg_x, seg_y, pts, c_i, c_j, pt_edge, pt_u, pt_c, n_c, owner)
+        _outline_owners(poly, seg_x, seg_y, pts, c_kij, pt_edge, pt_u, pt_c, owner)
     for p in range(n_pts):
         nxt = p + 1 if p + 1 < n_pts else 0
         g = owner[p]
@@ -310,28 +317,16 @@ def _moments_py(
     return mass, moment, shared
 
 
-def _grow_int(a: IntArray, cap: int) -> IntArray:
-    out = np.empty(cap, dtype=np.intp)
-    out[: a.shape[0]] = a
-    return out
-
-
-def _grow_float(a: FloatArray, cap: int) -> FloatArray:
-    out = np.empty(cap)
-    out[: a.shape[0]] = a
-    return out
-
-
 def _outline_owners(
-    poly: FloatArray, seg_x: FloatArray, seg_y: FloatArray, pts: FloatArray, c_i: IntArray,
-    c_j: IntArray, pt_edge: IntArray, pt_u: FloatArray, pt_c: IntArray, n_c: int,
-    owner: IntArray,
+    poly: FloatArray, seg_x: FloatArray, seg_y: FloatArray, pts: FloatArray, c_kij: IntArray,
+    pt_edge: IntArray, pt_u: FloatArray, pt_c: IntArray, owner: IntArray,
 ) -> None:
     """`moments._outline_owners` into owner (S,): candidates are the generators of the crossing
     groups before and after each piece (coincident crossings, cyclically, are one group), the
     owner the nearest to the piece's midpoint, near-ties by the interpolated offsets."""
     l = poly.shape[0]
     n_pts = pt_edge.shape[0]
+    n_c = n_pts - l
     c_sorted = np.empty(n_c, dtype=np.intp)
     m = 0
     for p in range(n_pts):
@@ -364,7 +359,9 @@ def _outline_owners(
     counts = np.zeros(n_g, dtype=np.intp)
     for m in range(n_c):
         counts[gid[m]] += 1
-    width = counts.max()
+    width = 0
+    for g in range(n_g):
+        width = max(width, counts[g])
     # members of each group in outline order (the last group's leading members first, as
     # numpy's stable argsort by group puts them), padded with the group's first member
     members = np.empty((n_g, width), dtype=np.intp)
@@ -386,11 +383,17 @@ def _outline_owners(
         prev_g = gid[c_pos if c_pos >= 0 else n_c - 1]
         next_g = gid[c_pos + 1 if c_pos + 1 < n_c else 0]
         for r in range(width):
-            cand[r] = c_i[members[prev_g, r]]
-            cand[width + r] = c_j[members[prev_g, r]]
-            cand[2 * width + r] = c_i[members[next_g, r]]
-            cand[3 * width + r] = c_j[members[next_g, r]]
-        cand.sort()
+            cand[r] = c_kij[members[prev_g, r], 1]
+            cand[width + r] = c_kij[members[prev_g, r], 2]
+            cand[2 * width + r] = c_kij[members[next_g, r], 1]
+            cand[3 * width + r] = c_kij[members[next_g, r], 2]
+        for r in range(1, kk):  # insertion sort (K is 4 unless crossings coincide)
+            g = cand[r]
+            t = r
+            while t > 0 and cand[t - 1] > g:
+                cand[t] = cand[t - 1]
+                t -= 1
+            cand[t] = g
         nxt = p + 1 if p + 1 < n_pts else 0
         k = pt_edge[p]
         u_m = 0.5 * (pt_u[p] + (pt_u[nxt] if pt_edge[nxt] == k else 1.0))
@@ -461,8 +464,6 @@ def _owner_by_offsets(
 
 pairs_kernel = njit_cached(_pairs_py)
 edges_kernel = njit_cached(_edges_py)
-_grow_int = njit_cached(_grow_int)
-_grow_float = njit_cached(_grow_float)
 _owner_by_offsets = njit_cached(_owner_by_offsets)
 _outline_owners = njit_cached(_outline_owners)
 moments_kernel = njit_cached(_moments_py)
