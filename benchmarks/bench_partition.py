@@ -3,8 +3,9 @@
 Regions: a 30 x 20 m rectangle (placed in the plane z = 5) and the U-shaped cross-section of
 the paper's sweep volume ([0,10]x[0,5] u [0,2.5]x[5,10] u [7.5,10]x[5,10] in y-z, in the plane
 x = 10). Generators: uniform random inside the region, 1 m off the plane. Prints a markdown
-table of median milliseconds per call (after warm-up), timeit-style, and which small-swarm
-kernel ran (numba, or numpy with GCS_SWARM_NO_JIT=1 or without numba) with its warm-up time.
+table of median milliseconds per call (after warm-up), timeit-style, and which partition
+kernels ran (numba, or numpy with GCS_SWARM_NO_JIT=1 or without numba) with their warm-up
+time.
 
     python3 benchmarks/bench_partition.py [--sizes 10 100 1000 10000] [--repeats 200] [--cells]
 """
@@ -60,7 +61,7 @@ def main() -> None:
     modes = [False, True] if args.cells else [False]
     print(f"threads: OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}")
     warm_s = warm_up()
-    print(f"small-swarm kernel (n <= 12): {jit.backend()}, warm_up() {1e3 * warm_s:.0f} ms")
+    print(f"partition kernels: {jit.backend()}, warm_up() {1e3 * warm_s:.0f} ms")
     header = "| n | " + " | ".join(
         f"{name}{' + cells' if cells else ''} (ms)" for name in regions for cells in modes
     ) + " |"

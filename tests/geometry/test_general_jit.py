@@ -22,6 +22,8 @@ from gcs_swarm.geometry.voronoi import partition_swarm
 @pytest.fixture(scope="module")
 def nb():
     pytest.importorskip("numba", reason="numba not installed: the numpy kernels run instead")
+    if not jit._jit_enabled():
+        pytest.skip(f"{jit.NO_JIT_ENV} is set: the numpy kernels run instead")
     warm_up()
     from gcs_swarm.geometry import _general_nb
 
@@ -88,6 +90,20 @@ def test_numba_general_kernels_match_numpy_on_collinear_generators(nb):
     region = PlanarRegion(place(U_SHAPE_B, np.eye(3), np.zeros(3)))
     pts_b = np.column_stack([np.linspace(-1.0, 11.0, 40), np.linspace(0.5, 9.5, 40)])
     _assert_same(region, pts_b)
+
+
+def test_numba_general_kernels_match_numpy_on_a_comb(nb):
+    """A comb of 100 teeth cut by four stacked horizontal Voronoi edges: ~720 crossings on
+    Voronoi edges, more than the kernel's first buffer (2 l + E = 439), so it grows; the cells
+    still tile the region."""
+    teeth = [(k + 1.0 - dx, y) for k in range(99, -1, -1) for dx, y in ((0.0, 1.0), (0.5, 10.0))]
+    outline = np.array([(0.0, 0.0), (100.0, 0.0), *teeth, (0.0, 1.0)])
+    region = PlanarRegion(place(outline, np.eye(3), np.zeros(3)))
+    xs = np.tile([15.0, 50.0, 85.0], 5) + 0.1 * np.arange(15)
+    pts_b = np.column_stack([xs, np.repeat([1.5, 3.5, 5.5, 7.5, 9.5], 3)])
+    _assert_same(region, pts_b)
+    mass, _, _ = jit.general_moments(region.polygon_b, pts_b, jit.general_edges(pts_b), 0.0)
+    assert mass.sum() == pytest.approx(region.area_m2, rel=1e-12)
 
 
 def _partition_both_ways(monkeypatch, region: PlanarRegion, pos: np.ndarray):
