@@ -204,10 +204,13 @@ def _moments_py(
                 if n_c == cap:  # grow (inline: a helper costs a compile)
                     cap *= 2
                     kij_new = np.empty((cap, 3), dtype=np.intp)
-                    kij_new[:n_c] = c_kij[:n_c]
-                    c_kij = kij_new
                     u_new = np.empty(cap)
-                    u_new[:n_c] = c_u[:n_c]
+                    for c in range(n_c):
+                        kij_new[c, 0] = c_kij[c, 0]
+                        kij_new[c, 1] = c_kij[c, 1]
+                        kij_new[c, 2] = c_kij[c, 2]
+                        u_new[c] = c_u[c]
+                    c_kij = kij_new
                     c_u = u_new
                 c_kij[n_c, 0] = v
                 c_kij[n_c, 1] = i
@@ -256,7 +259,9 @@ def _moments_py(
         acc += per_edge[k + 1]
     pt_edge = np.empty(n_pts, dtype=np.intp)
     pt_u = np.empty(n_pts)
-    pt_c = np.full(n_pts, -1, dtype=np.intp)  # crossing at the point, -1 for a vertex
+    pt_c = np.empty(n_pts, dtype=np.intp)  # crossing at the point, -1 for a vertex
+    for p in range(n_pts):
+        pt_c[p] = -1
     fill = np.empty(l, dtype=np.intp)
     for k in range(l):
         for p in range(start[k], start[k] + 1 + per_edge[k + 1]):
@@ -294,7 +299,8 @@ def _moments_py(
             if dd < best_d:
                 best_d = dd
                 best = g
-        owner[:] = best
+        for p in range(n_pts):
+            owner[p] = best
     else:
         _outline_owners(poly, seg_x, seg_y, pts, c_kij, pt_edge, pt_u, pt_c, owner)
     for p in range(n_pts):
@@ -308,12 +314,16 @@ def _moments_py(
         area2[g] += cr
         mom_x[g] += (ax + bx) * cr
         mom_y[g] += (ay + by) * cr
-    mass = 0.5 * area2
+    # (loops, not array expressions: they compile much faster)
+    mass = np.empty(n)
     moment = np.empty((n, 2))
     for g in range(n):
+        mass[g] = 0.5 * area2[g]
         moment[g, 0] = mom_x[g] / 6.0
         moment[g, 1] = mom_y[g] / 6.0
-    shared = length_e > min_edge_len_m
+    shared = np.empty(ne, dtype=np.bool_)
+    for e in range(ne):
+        shared[e] = length_e[e] > min_edge_len_m
     return mass, moment, shared
 
 
