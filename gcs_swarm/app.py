@@ -34,6 +34,16 @@ def load_or_report(path: str, err: Console) -> Mission | None:
     return mission
 
 
+def prepare_kernels(console: Console) -> None:
+    """Compile or load the partition kernels now, saying so on a terminal: the first run
+    after an install compiles them (several seconds), later runs load them (~0.5 s)."""
+    from gcs_swarm.geometry import warm_up
+
+    with console.status("loading the partition kernels (compiled on the first run after an "
+                        "install)"):
+        warm_up()
+
+
 def run_check(path: str) -> int:
     """`gcs-swarm check`: validate only."""
     err = Console(stderr=True)
@@ -70,6 +80,7 @@ def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
     if mission is None:
         return EXIT_BAD_INPUT
     console = Console(quiet=quiet)
+    prepare_kernels(console)
     with Progress(
         TextColumn("[bold]{task.description}"),
         BarColumn(),

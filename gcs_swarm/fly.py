@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from gcs_swarm.app import prepare_kernels
 from gcs_swarm.coordinator.phases import PhaseConfig
 from gcs_swarm.coordinator.session import GCS_COMPONENT_ID, GCS_SYSTEM_ID, CoordinatorSession
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED, MissionError
@@ -364,6 +365,7 @@ def run_fly(args: argparse.Namespace) -> int:
     except MissionError as exc:
         return fail(str(exc), EXIT_BAD_INPUT)
     quiet = bool(getattr(args, "quiet", False))
+    prepare_kernels(Console(quiet=quiet))  # before the control loop, which must never wait
     try:
         plan = plan_fly(args, mission)
         plan.out.mkdir(parents=True, exist_ok=True)
