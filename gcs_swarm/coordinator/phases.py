@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED
 from gcs_swarm.mission.domain import Mission, Origin, SurveyTask
+from gcs_swarm.survey.schedule import SURVEY_SETTLE_S, survey_schedule
 from gcs_swarm.vehicles.autopilots.base import FlightMode
 from gcs_swarm.vehicles.commands import Command
 from gcs_swarm.vehicles.fleet import Fleet
@@ -82,7 +83,7 @@ class PhaseConfig:
     end_timeout_s: float = 120.0
     #: a survey's RUN ends this long (task s) after F(t) has stopped at its path's end, so
     #: that the vehicles, which lag F a little, see the last lane's end
-    survey_settle_s: float = 5.0
+    survey_settle_s: float = SURVEY_SETTLE_S
 
 
 @dataclass(frozen=True)
@@ -192,7 +193,10 @@ class MissionPhases:
         if isinstance(self.mission.task, SurveyTask) and self._task_end_s is not None:
             end = self._task_end_s()
             if end is not None:
-                return min(end + self.config.survey_settle_s, self.deadline_s)
+                done_at, deadline = survey_schedule(
+                    self.mission.duration_s, self._planned_end_s or end, end,
+                    self.config.survey_settle_s)
+                return min(done_at, deadline)
         return self.deadline_s
 
     def task_time_s(self, now_s: float) -> float:
@@ -471,8 +475,9 @@ class MissionPhases:
         if end_s is not None:
             if self._planned_end_s is None:
                 self._planned_end_s = end_s
-            self.deadline_s = self.mission.duration_s + max(0.0, end_s - self._planned_end_s)
-            if t_s >= end_s + self.config.survey_settle_s:
+            done_at, self.deadline_s = survey_schedule(
+                self.mission.duration_s, self._planned_end_s, end_s, self.config.survey_settle_s)
+            if t_s >= done_at:
                 self.completed = True
                 self._enter(now_s, Phase.END)
                 return

@@ -25,12 +25,12 @@ from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
 from gcs_swarm.mission.domain import ControlConfig, Mission, SurveyTask
+from gcs_swarm.survey.schedule import survey_schedule
 
 FloatArray = NDArray[np.float64]
 
 JOIN_TOLERANCE_M = 0.5  # the coordinator's join_tolerance_m: mean |C_Vi - p_i| to start
 JOIN_TIMEOUT_S = 60.0  # the coordinator's join_timeout_s
-SURVEY_SETTLE_S = 5.0  # the coordinator's survey_settle_s: F stopped, the vehicles catch up
 
 
 @dataclass(frozen=True)
@@ -122,13 +122,13 @@ def simulate(
 ) -> SimulationResult:
     """Fly the mission's team with eq. 10 until the task is over on the task clock.
 
-    The task is over after duration_s, or for a survey, as in `fly`, once F(t) has flown its
-    (re-)planned path (plus SURVEY_SETTLE_S), at the latest at duration_s moved by as much as
-    re-plans moved the path's end. Failures in the mission (``failures``) remove a vehicle
-    from the partition at their task time; its neighbours re-partition at the next tick (the
-    paper's case 5); a survey is then re-planned for the smaller team (`replan_remaining`: the
-    rest of the field with a narrower F(t) from where F is). A survey first joins F(0) (see
-    the module docstring), so its log is longer than its task by the join.
+    The task is over after duration_s, or for a survey, as in `fly`, when `survey_schedule`
+    says: once F(t) has flown its (re-)planned path, at the latest at the deadline. Failures
+    in the mission (``failures``) remove a vehicle from the partition at their task time; its
+    neighbours re-partition at the next tick (the paper's case 5); a survey is then re-planned
+    for the smaller team (`replan_remaining`: the rest of the field with a narrower F(t) from
+    where F is). A survey first joins F(0) (see the module docstring), so its log is longer
+    than its task by the join.
     """
     dt = 1.0 / mission.control.rate_hz
     joins = isinstance(mission.task, SurveyTask)
@@ -241,10 +241,8 @@ def simulate(
 
 def _survey_steps(mission: Mission, motion: RegionMotion, planned_end_s: float | None,
                   dt: float) -> int:
-    """Ticks of a survey's task: its path and the settle, at most the deadline (duration_s
-    moved by as much as re-plans moved the path's end), as the coordinator's phases do."""
+    """Ticks of a survey's task (`survey_schedule`, as the coordinator's phases use it)."""
     end = motion.end_s
     if end is None or planned_end_s is None:
         return round(mission.duration_s / dt)
-    deadline_s = mission.duration_s + max(0.0, end - planned_end_s)
-    return round(min(end + SURVEY_SETTLE_S, deadline_s) / dt)
+    return round(min(survey_schedule(mission.duration_s, planned_end_s, end)) / dt)
