@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 from test_degenerate_grids import GRIDS
 
-from gcs_swarm.geometry import jit, warm_up
+from gcs_swarm.geometry import jit
 from gcs_swarm.geometry.moments import cell_moments
 from gcs_swarm.geometry.pairs import SMALL_N, EdgeSet, voronoi_edges
 from gcs_swarm.geometry.region import PlanarRegion
@@ -20,11 +20,7 @@ from gcs_swarm.geometry.voronoi import partition_swarm
 
 
 @pytest.fixture(scope="module")
-def nb():
-    pytest.importorskip("numba", reason="numba not installed: the numpy kernels run instead")
-    if not jit._jit_enabled():
-        pytest.skip(f"{jit.NO_JIT_ENV} is set: the numpy kernels run instead")
-    warm_up()
+def nb(jit_ready):
     from gcs_swarm.geometry import _general_nb
 
     return _general_nb

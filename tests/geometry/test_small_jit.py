@@ -21,11 +21,7 @@ from gcs_swarm.geometry.voronoi import partition_swarm
 
 
 @pytest.fixture(scope="module")
-def nb_kernel():
-    pytest.importorskip("numba", reason="numba not installed: the numpy kernel runs instead")
-    if not jit._jit_enabled():
-        pytest.skip(f"{jit.NO_JIT_ENV} is set: the numpy kernels run instead")
-    warm_up()
+def nb_kernel(jit_ready):
     from gcs_swarm.geometry._small_nb import small_kernel
 
     return small_kernel
