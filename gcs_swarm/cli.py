@@ -59,8 +59,13 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--connect", action="append", default=[], metavar="URL",
                      help="MAVLink URL (udpin://0.0.0.0:14540, udpout://, tcpout://, serial://); "
                           "repeat for several links; default: start the built-in simulator")
-    fly.add_argument("--speed", type=float, default=1.0,
-                     help="simulation speed-up K of the built-in simulator")
+    fly.add_argument("--speed", default="1",
+                     help="simulation speed-up K of the built-in simulator, or 'max' (as fast "
+                     "as the CPUs allow; lockstep only)")
+    fly.add_argument("--lockstep", action=argparse.BooleanOptionalAction, default=None,
+                     help="step the simulator only as far as the coordinator has ticked "
+                     "(default: on for the built-in simulator; with --connect, for a "
+                     "'sim-bridge --lockstep'; never for PX4 or real vehicles)")
     fly.add_argument("--signing-key", default=None, metavar="HEX",
                      help="MAVLink 2 signing key, 64 hex digits")
     fly.add_argument("--quiet", action="store_true", help="no live view")

@@ -1,11 +1,14 @@
-"""`gcs-swarm fly`: the asyncio adapter around the sans-IO `CoordinatorSession`.
+"""`gcs-swarm fly`: the asyncio adapter around the sans-IO `CoordinatorCore`.
 
-One TaskGroup owns the control loop, the GCS heartbeat and the terminal view; links deliver
-frames from their event-loop callbacks. Without connection URLs (``--connect`` or the
-mission's ``connections:``) the built-in simulator (`sim-bridge`, a child process) flies the
-mission's vehicles from their start positions, on the mission origin (or PX4's default one),
-at ``--speed K``, and is stopped whatever happens. Time is a `MissionClock` (monotonic wall
-time x K), so under the simulator's speed-up the coordinator runs on the same scaled time.
+The adapter is sockets and a clock: transports hand every datagram to the core, the control
+task runs the core's timer and sends what it returns, the view refreshes on the wall clock;
+one TaskGroup owns them. Without connection URLs (``--connect`` or the mission's
+``connections:``) the built-in simulator (`sim-bridge`, a child process) flies the mission's
+vehicles from their start positions, on the mission origin (or PX4's default one), at
+``--speed K`` (``max``: as fast as the CPUs allow), in lockstep with the coordinator
+(`gcs_swarm.coordinator.lockstep`): the same seed gives the same flight at any speed and
+load. With real autopilots (PX4 SITL, vehicles) or a free-running simulator there is no
+lockstep and time is the vehicles' (`gcs_swarm.clocks`).
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import argparse
 import asyncio
 import dataclasses
 import gc
+import math
 import signal
 import time
 from collections.abc import Callable, Hashable
@@ -24,14 +28,16 @@ from typing import Any
 import numpy as np
 
 from gcs_swarm.app import prepare_kernels
+from gcs_swarm.clocks import Clock, LockstepClock, MissionClock, VehicleClock
+from gcs_swarm.coordinator.core import CoordinatorCore, LinkSpec
+from gcs_swarm.coordinator.lockstep import LockstepGate
 from gcs_swarm.coordinator.phases import PhaseConfig
-from gcs_swarm.coordinator.session import GCS_COMPONENT_ID, GCS_SYSTEM_ID, CoordinatorSession
+from gcs_swarm.coordinator.session import CoordinatorSession
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED, MissionError
-from gcs_swarm.mavlink import Frame, Link, LinkError, Packer, SigningKey, TlogWriter, make_link
-from gcs_swarm.mavlink.dialect import mavlink2
+from gcs_swarm.mavlink import SigningKey, TlogWriter
+from gcs_swarm.mavlink.transport import Transport, TransportError, make_transport
 from gcs_swarm.mission.domain import Mission
 from gcs_swarm.mission.loader import load_mission
-from gcs_swarm.vehicles.proxy import CONSUMED_MESSAGE_IDS, HEARTBEAT
 from gcs_swarm.vehicles.simulator import (
     PX4_DEFAULT_ORIGIN,
     BuiltinSimulator,
@@ -40,166 +46,72 @@ from gcs_swarm.vehicles.simulator import (
     SimulatorError,
 )
 
-COMMAND_ACK, PARAM_VALUE, LOCAL_POSITION_NED = 77, 22, 32
-WANTED_IDS = CONSUMED_MESSAGE_IDS | {COMMAND_ACK, PARAM_VALUE}
-#: telemetry streams requested from each vehicle (message id -> rate Hz; 0 = switch off a
-#: stream PX4 sends by default that the coordinator never reads: parsing is most of its cost;
-#: the velocity and position forms need no attitude)
-STREAM_RATES_HZ = {32: 30.0, 1: 2.0, 245: 2.0, 242: 0.5, 49: 0.5, 147: 1.0,
-                   30: 0.0, 31: 0.0, 33: 0.0, 74: 0.0, 141: 0.0, 85: 0.0, 24: 0.0, 83: 0.0,
-                   230: 0.0, 2: 0.0}
-#: the attitude form closes the loop on position, velocity and attitude at its own >= 50 Hz
-ATTITUDE_STREAM_RATES_HZ = {**STREAM_RATES_HZ, 32: 50.0, 31: 50.0}
-
-
-def stream_rates_hz(form: str) -> dict[int, float]:
-    """Message id -> requested rate (Hz; 0 = off) for a setpoint form."""
-    return ATTITUDE_STREAM_RATES_HZ if form == "attitude" else STREAM_RATES_HZ
-#: asked for once at connection (MAV_CMD_REQUEST_MESSAGE): the vehicle's origin and home,
-#: so positions are known without waiting for the slow streams
-REQUEST_ONCE_IDS = (49, 242)
-MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 511, 512
-NAN = float("nan")
 VIEW_PERIOD_S = 0.25  # wall seconds between terminal view refreshes
-
-
-@dataclass
-class MissionClock:
-    """Mission seconds = monotonic wall seconds since start x ``speed`` (the simulator's K)."""
-
-    speed: float = 1.0
-    _t0: float = 0.0
-
-    def start(self) -> None:
-        self._t0 = time.monotonic()
-
-    def now_s(self) -> float:
-        return (time.monotonic() - self._t0) * self.speed
-
-    def wall_s(self, mission_s: float) -> float:
-        """Wall seconds a span of mission seconds takes."""
-        return mission_s / self.speed
-
-
-class SimClock(MissionClock):
-    """A `MissionClock` that follows the simulator's own time (its vehicles' time_boot_ms,
-    each vehicle's boot offset fixed at its first message): between messages it runs on at
-    K x wall time, but never more than ``max_lead_s`` ahead of the simulator and never
-    backwards, so a simulator that cannot keep up with ``--speed K`` slows the coordinator
-    down with it."""
-
-    def __init__(self, speed: float = 1.0, max_lead_s: float = 0.2) -> None:
-        super().__init__(speed)
-        self.max_lead_s = max_lead_s
-        self._sim_s: float | None = None
-        self._sim_wall: float = 0.0
-        self._last_s = 0.0
-        self._offset_s: dict[int, float] = {}
-
-    def observe(self, sys_id: int, time_boot_ms: int) -> None:
-        """A simulator timestamp (ms since that vehicle's boot) just received."""
-        boot_s = time_boot_ms / 1000.0
-        offset = self._offset_s.get(sys_id)
-        if offset is None:
-            offset = self._offset_s[sys_id] = self.now_s() - boot_s
-        t = boot_s + offset
-        if self._sim_s is None or t > self._sim_s:
-            self._sim_s, self._sim_wall = t, time.monotonic()
-
-    def now_s(self) -> float:
-        if self._sim_s is None:
-            est = super().now_s()
-        else:
-            ahead = (time.monotonic() - self._sim_wall) * self.speed
-            est = self._sim_s + min(ahead, self.max_lead_s)
-        self._last_s = max(self._last_s, est)
-        return self._last_s
+#: lockstep: wall seconds without the simulator reaching a tick before the grants are sent
+#: again (a datagram may be lost), and before the simulator is given up as dead
+REGRANT_WALL_S = 0.5
+LOCKSTEP_DEAD_WALL_S = 15.0
+#: lockstep: wall seconds a survey re-plan may hold the simulator (it is waited for, so the
+#: hold lasts the same simulation time whatever the machine's load)
+REPLAN_WAIT_WALL_S = 120.0
 
 
 class FlyApp:
-    """Links, clock, tlog and the session of one `fly` run."""
+    """Transports, clock and core of one `fly` run.
 
-    def __init__(self, session: CoordinatorSession, urls: list[str], clock: MissionClock,
-                 tlog: TlogWriter | None, signing_key: SigningKey | None) -> None:
+    ``lockstep``: the gate of a lockstep simulator (the clock must then be its
+    `LockstepClock`); None: free-running, ticks every period of ``clock``.
+    """
+
+    def __init__(self, session: CoordinatorSession, urls: list[str], clock: Clock,
+                 tlog: TlogWriter | None, signing_key: SigningKey | None, *,
+                 lockstep: LockstepGate | None = None) -> None:
         self.session = session
         self.clock = clock
         self.tlog = tlog
-        self.links: list[Link] = [
-            make_link(url, self._frame_handler(i), wanted_ids=WANTED_IDS,
-                      signing_key=signing_key, tlog=tlog)
-            for i, url in enumerate(urls)
-        ]
-        self.packer = Packer(GCS_SYSTEM_ID, GCS_COMPONENT_ID, signing_key=signing_key)
-        self.route: dict[int, Link] = {}
-        self._streams_requested: set[int] = set()
+        self.transports: list[Transport] = [
+            make_transport(url, self._receiver(i)) for i, url in enumerate(urls)]
+        specs = [LinkSpec(stream=t.stream,
+                          fixed_path=None if t.fixed_peer is None and not t.stream
+                          else (i, t.fixed_peer))
+                 for i, t in enumerate(self.transports)]
+        self.core = CoordinatorCore(
+            session, specs, signing_key=signing_key, tlog=tlog, lockstep=lockstep,
+            on_vehicle_time=clock.observe if isinstance(clock, VehicleClock) else None)
+        self._progress = asyncio.Event()  # lockstep: a simulator status arrived
         self._opened = False
 
-    def _frame_handler(self, index: int) -> Callable[[Frame], None]:
-        def on_frame(frame: Frame) -> None:
-            if frame.msg is None:
-                return
-            link = self.links[index]
-            source: Hashable = (index, getattr(link, "peers", {}).get(frame.sys_id))
-            if frame.msg_id == HEARTBEAT and frame.comp_id == 1:
-                self.route.setdefault(frame.sys_id, link)
-            elif (frame.msg_id == LOCAL_POSITION_NED and isinstance(self.clock, SimClock)
-                  and frame.sys_id in self.session.fleet.vehicles):
-                # only the mission's vehicles drive the clock (never a stranger on the link)
-                self.clock.observe(frame.sys_id, frame.msg.time_boot_ms)
-            self.session.handle(frame.msg, self.clock.now_s(), source)
-        return on_frame
+    def _receiver(self, index: int) -> Callable[[bytes, Hashable], None]:
+        def on_bytes(data: bytes, peer: Hashable) -> None:
+            core = self.core
+            gate = core.lockstep
+            before = gate.statuses if gate is not None else 0
+            core.receive_datagram(data, (index, peer), self.clock.now_s())
+            if gate is not None and gate.statuses != before:
+                self._progress.set()
+        return on_bytes
 
-    def _send(self, sys_id: int, msg: mavlink2.MAVLink_message) -> None:
-        link = self.route.get(sys_id)
-        if link is not None:
-            link.send(self.packer.pack(msg), sys_id)
-
-    def send_all(self, out: list[tuple[int, mavlink2.MAVLink_message]]) -> None:
-        """Pack and send a tick's (target system id, message)s, each on the link its
-        vehicle's heartbeat came in on (unrouted ones are dropped, as by ``_send``): one
-        `Packer.pack_many` and one `Link.send_many` per link instead of a call chain per
-        message."""
-        route = self.route
-        routed = [(link, sid, msg) for sid, msg in out if (link := route.get(sid)) is not None]
-        if not routed:
+    def flush(self) -> None:
+        """Send everything the core has queued, each packet on its path's transport."""
+        out = self.core.datagrams_to_send(self.clock.now_s())
+        if not out:
             return
-        raws = self.packer.pack_many([msg for _, _, msg in routed])
-        first = routed[0][0]
-        if all(link is first for link, _, _ in routed):
-            first.send_many(raws, [sid for _, sid, _ in routed])
+        transports = self.transports
+        if len(transports) == 1:
+            transports[0].send_many((raw, peer) for raw, (_, peer) in out)
             return
-        for (link, sid, _), raw in zip(routed, raws, strict=True):
-            link.send(raw, sid)
-
-    def _request_streams(self, now_s: float) -> None:
-        """SET_MESSAGE_INTERVAL for the streams the coordinator uses, once per vehicle.
-
-        Sent without ACK tracking: COMMAND_ACK carries only the command id, so several
-        outstanding 511s could not be told apart by the command sender.
-        """
-        for sid, v in self.session.fleet.vehicles.items():
-            if sid in self._streams_requested or not v.connected:
-                continue
-            self._streams_requested.add(sid)
-            for msg_id in REQUEST_ONCE_IDS:
-                self._send(sid, mavlink2.MAVLink_command_long_message(
-                    sid, 1, MAV_CMD_REQUEST_MESSAGE, 0, float(msg_id), 0.0, 0.0, 0.0, 0.0,
-                    0.0, 0.0))
-            for msg_id, rate in stream_rates_hz(self.session.loop.form).items():
-                interval_us = 1e6 / rate if rate > 0 else -1.0  # -1: stream off
-                self._send(sid, mavlink2.MAVLink_command_long_message(
-                    sid, 1, MAV_CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id), interval_us,
-                    NAN, NAN, NAN, NAN, 0.0))
+        for k, t in enumerate(transports):
+            t.send_many((raw, peer) for raw, (i, peer) in out if i == k)
 
     async def open(self) -> None:
-        """Open (bind/connect) every link; LinkError says which URL failed."""
-        for link in self.links:
-            await link.open()
+        """Open (bind/connect) every transport; TransportError says which URL failed."""
+        for t in self.transports:
+            await t.open()
         self._opened = True
 
     async def close(self) -> None:
-        for link in self.links:
-            await link.close()
+        for t in self.transports:
+            await t.close()
 
     async def run(self, stop: asyncio.Event,
                   view: Callable[[], None] | None = None) -> int:
@@ -208,8 +120,8 @@ class FlyApp:
             await self.open()
         try:
             async with asyncio.TaskGroup() as tg:
-                tg.create_task(self._heartbeat())
-                tg.create_task(self._control(stop))
+                control = self._lockstep if self.core.lockstep is not None else self._free
+                tg.create_task(control(stop))
                 if view is not None:
                     tg.create_task(self._view(view))
         finally:
@@ -217,42 +129,76 @@ class FlyApp:
         code = self.session.phases.exit_code
         return EXIT_NOT_COMPLETED if code is None else code
 
-    async def _heartbeat(self) -> None:
-        hb = mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3)  # GCS, AUTOPILOT_INVALID
-        while not self.session.finished:
-            raw = self.packer.pack(hb)
-            for link in self.links:
-                link.send(raw)
-            await asyncio.sleep(self.clock.wall_s(1.0))
-
     async def _view(self, view: Callable[[], None]) -> None:
         while not self.session.finished:
             view()
             await asyncio.sleep(VIEW_PERIOD_S)
         view()
 
-    async def _control(self, stop: asyncio.Event) -> None:
-        """Tick at the session's rate: on the monotonic wall clock at rate x K, and sooner
-        when the mission clock has advanced a whole period since the last tick. The mission
-        clock follows the simulator, which may lag (then the wall pace still gives at least
-        ``rate`` ticks per mission second) or catch up in a burst (then the mission pace keeps
-        setpoints going at ``rate`` of simulated time, or PX4 would see an offboard loss).
-        Overruns skip missed ticks, never burst them."""
-        dt_s = 1.0 / self.session.tick_rate_hz  # mission seconds
-        period_s = dt_s / self.clock.speed  # wall seconds
-        next_wall = time.monotonic()
-        while not self.session.finished:
-            now = self.clock.now_s()
+    async def _free(self, stop: asyncio.Event) -> None:
+        """Free-running: tick whenever the clock reaches the core's timer. Between ticks
+        the wait is the wall time the remaining mission time takes, re-read after every wake
+        (a clock that follows a lagging simulator stretches it); the core skips missed ticks,
+        never bursts them."""
+        core, clock = self.core, self.clock
+        while not core.finished:
+            now = clock.now_s()
             if stop.is_set():
-                self.session.stop(now, "operator stop")
-            self._request_streams(now)
-            self.send_all(self.session.tick(now))
-            next_wall += period_s
-            wall = time.monotonic()
-            if next_wall < wall - period_s:  # overloaded: skip missed ticks
-                next_wall = wall
-            delay = min(next_wall - wall, self.clock.wall_s(now + dt_s - self.clock.now_s()))
-            await asyncio.sleep(max(delay, 0.0))
+                core.stop(now, "operator stop")
+            due = core.next_timer()
+            if due is not None and now >= due:
+                core.handle_timer(now)
+                self.flush()
+                continue
+            wait = clock.wall_s(due - now) if due is not None else REGRANT_WALL_S
+            await asyncio.sleep(min(max(wait, 0.0), REGRANT_WALL_S))
+
+    async def _lockstep(self, stop: asyncio.Event) -> None:
+        """Lockstep: tick as soon as the simulator has stepped to the next tick, then send
+        the commands and the next grant. Wall time only bounds the waits: grants are sent
+        again after REGRANT_WALL_S without progress, and a simulator silent for
+        LOCKSTEP_DEAD_WALL_S ends the run."""
+        core, gate = self.core, self.core.lockstep
+        assert gate is not None
+        last_progress = time.monotonic()
+        while not core.finished:
+            due = core.next_timer()
+            if due is None:
+                self._progress.clear()
+                try:
+                    await asyncio.wait_for(self._progress.wait(), REGRANT_WALL_S)
+                    continue
+                except TimeoutError:
+                    pass
+                if time.monotonic() - last_progress > LOCKSTEP_DEAD_WALL_S:
+                    waiting = ", ".join(map(str, gate.waiting_for())) or "all"
+                    self.session.abort(gate.now_s, "the simulator stopped stepping: no "
+                                       f"lockstep status from vehicle(s) {waiting} for "
+                                       f"{LOCKSTEP_DEAD_WALL_S:g} s")
+                    return
+                core.regrant()
+                self.flush()
+                continue
+            if stop.is_set():
+                core.stop(due, "operator stop")
+            await self._finish_pending_work()
+            core.handle_timer(due)
+            self.flush()
+            last_progress = time.monotonic()
+            await asyncio.sleep(0)  # the view, signals and sockets get their turn
+
+    async def _finish_pending_work(self) -> None:
+        """Work done off the control tick joins the lockstep: a survey re-plan in its worker
+        is waited for (in wall time) before the simulator may step on, so the hold it causes
+        lasts the same simulation time at any speed and load."""
+        replanner = self.session.loop.replanner
+        fut = replanner.pending_future if replanner is not None else None
+        if fut is None or fut.done():
+            return
+        try:
+            await asyncio.wait_for(asyncio.wrap_future(fut), REPLAN_WAIT_WALL_S)
+        except Exception:  # its error is the re-planner's to report, at its next update
+            return
 
 
 def write_fly_outputs(out: Path, session: CoordinatorSession, *,
@@ -308,7 +254,9 @@ def write_fly_outputs(out: Path, session: CoordinatorSession, *,
 
 @dataclass(frozen=True)
 class FlyPlan:
-    """Everything `run_fly` decided before flying."""
+    """Everything `run_fly` decided before flying. ``lockstep``: the vehicles are a lockstep
+    simulator (the built-in one, or ``--connect`` with ``--lockstep``); ``speed`` may then be
+    inf (``--speed max``)."""
 
     mission: Mission
     urls: list[str]
@@ -316,30 +264,59 @@ class FlyPlan:
     signing_key: SigningKey | None
     speed: float
     out: Path
+    lockstep: bool = False
+
+
+def parse_speed(value: object) -> float:
+    """``--speed``: a positive number, or ``max`` (inf); ValueError otherwise."""
+    if isinstance(value, str) and value.strip().lower() == "max":
+        return math.inf
+    try:
+        speed = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ValueError(f"--speed must be a positive number or 'max', got {value!r}") from None
+    if not speed > 0:
+        raise ValueError(f"--speed must be a positive number or 'max', got {value!r}")
+    return speed
 
 
 def plan_fly(args: argparse.Namespace, mission: Mission) -> FlyPlan:
-    """Resolve URLs, the built-in simulator, key and speed; ValueError for bad values.
+    """Resolve URLs, the built-in simulator, key, speed and lockstep; ValueError for bad
+    values.
 
     Optional attributes used by tests and scripts (no CLI flags): ``sim_ports``
-    (api_port_base, remote_port_base) of the built-in simulator.
+    (api_port_base, remote_port_base) of the built-in simulator; ``lockstep = False`` runs
+    the built-in simulator free (on two clocks, as before lockstep: for comparisons).
     """
     key = SigningKey.from_hex(args.signing_key) if getattr(args, "signing_key", None) else None
-    speed = float(getattr(args, "speed", 1.0) or 1.0)
-    if not (speed > 0 and np.isfinite(speed)):
-        raise ValueError(f"--speed must be a positive number, got {speed}")
+    speed = parse_speed(getattr(args, "speed", 1.0) or 1.0)
     out = Path(getattr(args, "out", None) or ".")
     urls = list(getattr(args, "connect", None) or mission.connections)
+    lockstep = bool(getattr(args, "lockstep", None))
     sim = None
     if not urls:
+        lockstep = getattr(args, "lockstep", None) is not False
         origin = mission.origin or PX4_DEFAULT_ORIGIN
         mission = dataclasses.replace(mission, origin=origin)
         ports = SimPorts(*getattr(args, "sim_ports", None) or (14580, 14540))
         sim = SimSpec(np.asarray(mission.vehicles.initial_positions_m, dtype=float), origin,
                       speed=speed, ports=ports, seed=mission.seed,
-                      signing_key_hex=getattr(args, "signing_key", None))
+                      signing_key_hex=getattr(args, "signing_key", None), lockstep=lockstep)
         urls = ports.listen_urls(mission.vehicles.count)
-    return FlyPlan(mission, urls, sim, key, speed, out)
+    if math.isinf(speed) and not lockstep:
+        raise ValueError("--speed max needs a lockstep simulator (the built-in one, or "
+                         "--connect to sim-bridge --lockstep with --lockstep)")
+    return FlyPlan(mission, urls, sim, key, speed, out, lockstep)
+
+
+def make_clock(plan: FlyPlan, gate: LockstepGate | None) -> Clock:
+    """The run's clock: the lockstep simulator's time; a free-running simulator's (the
+    built-in one without lockstep, or ``--connect`` at a speed-up); else wall time."""
+    if gate is not None:
+        return LockstepClock(gate, plan.speed)
+    if plan.simulator is not None or plan.speed != 1.0:
+        return VehicleClock(plan.speed)
+    return MissionClock(plan.speed)
 
 
 def run_fly(args: argparse.Namespace) -> int:
@@ -376,14 +353,18 @@ def run_fly(args: argparse.Namespace) -> int:
             plan.mission, config=config,
             expected_ids=list(range(1, n + 1)) if plan.simulator else None,
             inject_failures=plan.simulator is not None)
-        clock = SimClock(plan.speed) if plan.simulator else MissionClock(plan.speed)
+        gate = (LockstepGate(range(1, n + 1) if plan.simulator else None,
+                             1.0 / session.tick_rate_hz) if plan.lockstep else None)
+        clock = make_clock(plan, gate)
         tlog = TlogWriter(plan.out / "flight.tlog")
-        app = FlyApp(session, plan.urls, clock, tlog, plan.signing_key)
-    except (ValueError, OSError, NotImplementedError, LinkError) as exc:
+        app = FlyApp(session, plan.urls, clock, tlog, plan.signing_key, lockstep=gate)
+    except (ValueError, OSError, NotImplementedError, TransportError) as exc:
         return fail(str(exc), EXIT_BAD_INPUT)
     view = FlyView(session, clock.now_s, Console(quiet=quiet), live=not quiet)
     if plan.simulator is not None:
-        view.say(f"starting the built-in simulator: {n} vehicles at {plan.speed:g}x, origin "
+        pace = "as fast as possible" if math.isinf(plan.speed) else f"at {plan.speed:g}x"
+        step = "in lockstep" if plan.lockstep else "free-running"
+        view.say(f"starting the built-in simulator: {n} vehicles {pace} {step}, origin "
                  f"({plan.simulator.origin.lat_deg:.6f}, {plan.simulator.origin.lon_deg:.6f}, "
                  f"{plan.simulator.origin.alt_m:g} m)")
 
@@ -417,14 +398,16 @@ def run_fly(args: argparse.Namespace) -> int:
 
     try:
         code = asyncio.run(main())
-    except LinkError as exc:
+    except TransportError as exc:
         return fail(str(exc), EXIT_BAD_INPUT)
     except SimulatorError as exc:
         return fail(str(exc), EXIT_NOT_COMPLETED)
     finally:
         tlog.close()
         session.close()
-    extra = {"speed": plan.speed, "simulator": plan.simulator is not None,
+    extra = {"speed": "max" if math.isinf(plan.speed) else plan.speed,
+             "lockstep": plan.lockstep, "simulator": plan.simulator is not None,
+             "stream_requests": app.core.streams.summary(),
              "wall_time_s": round(time.monotonic() - wall0, 3)}
     summary = write_fly_outputs(plan.out, session, extra=extra)
     view.final(summary, plan.out)

@@ -83,6 +83,16 @@ def parse_spawn(text: str, count: int) -> tuple[tuple[float, float, float], ...]
     return tuple(points)
 
 
+def parse_speed(text: str) -> float:
+    """``--speed``: a positive number, or ``max`` (inf: no wall-clock pace)."""
+    if text.strip().lower() == "max":
+        return math.inf
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or 'max', got {text!r}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (also documents the options)."""
     p = argparse.ArgumentParser(
@@ -90,7 +100,19 @@ def build_parser() -> argparse.ArgumentParser:
         description="MAVLink PX4-SITL stand-in: N quadrotors on UDP (PX4 SITL's ports).",
     )
     p.add_argument("--count", type=int, required=True, help="number of vehicles (1..254)")
-    p.add_argument("--speed", type=float, default=1.0, help="sim time / wall time (default 1)")
+    p.add_argument(
+        "--speed",
+        type=parse_speed,
+        default=1.0,
+        help="sim time / wall time (default 1); 'max': as fast as the CPU and, with "
+        "--lockstep, the ground station allow",
+    )
+    p.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="step the world only as far as the ground station grants (SIM_LOCKSTEP_GRANT), "
+        "as PX4 SITL steps its simulator: the same trajectory at any speed and load",
+    )
     p.add_argument("--fdm", choices=("rigid", "jsbsim"), default="rigid")
     p.add_argument(
         "--origin",
@@ -122,8 +144,10 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     """Validate parsed arguments into a SimConfig; UsageError with a clear message."""
     if not 1 <= args.count <= 254:
         raise UsageError(f"--count must be 1..254, got {args.count}")
-    if not (args.speed > 0 and math.isfinite(args.speed)):
-        raise UsageError(f"--speed must be a positive number, got {args.speed}")
+    if not args.speed > 0:
+        raise UsageError(f"--speed must be a positive number or 'max', got {args.speed}")
+    if math.isinf(args.speed) and not args.lockstep:
+        raise UsageError("--speed max needs --lockstep (nothing else would hold the world back)")
     try:
         key = SigningKey.from_hex(args.signing_key) if args.signing_key else None
         failures: tuple[FailureEvent, ...] = tuple(parse_fail(spec) for spec in args.fail)
@@ -136,6 +160,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         return SimConfig(
             count=args.count,
             speed=args.speed,
+            lockstep=args.lockstep,
             fdm=args.fdm,
             origin=parse_origin(args.origin),
             spawn_enu_m=parse_spawn(args.spawn, args.count),

@@ -7,7 +7,8 @@ vehicle's own codec and put through its link model (silent / loss / delay from t
 loss drawn from a seeded generator). It never reads the wall clock.
 
 ``SimBridge`` owns the UDP endpoints and one asyncio task that paces ``World.step`` against
-``SimClock`` (sim time = speed x wall time). Use it from Python as
+``SimClock`` (sim time = speed x wall time) and, with ``lockstep``, against the ground
+station's grants (`sim_bridge.lockstep`). Use it from Python as
 ``async with SimBridge(SimConfig(count=3)) as sim: await sim.wait_until(...)``.
 """
 
@@ -31,6 +32,7 @@ from sim_bridge.clock import SimClock
 from sim_bridge.endpoint import PortPlan, VehicleEndpoint
 from sim_bridge.failures import FailureEvent
 from sim_bridge.flight.types import ControlTarget, FleetState, FloatArray
+from sim_bridge.lockstep import SIM_LOCKSTEP_GRANT, STATUS_REPEAT_WALL_S, LockstepGrants
 
 log = logging.getLogger("sim_bridge")
 
@@ -85,6 +87,8 @@ class SimConfig:
 
     ``spawn_enu_m`` (N,3) world ENU metres (default: grid of 3 m); ``origin`` (lat deg, lon deg,
     alt m AMSL) of the world frame; each vehicle's own NED origin is its spawn point.
+    ``lockstep``: step only as far as the ground station grants (`sim_bridge.lockstep`);
+    ``speed`` may then be inf (no wall-clock pace).
     """
 
     count: int
@@ -99,8 +103,11 @@ class SimConfig:
     ports: PortPlan = field(default_factory=PortPlan)
     physics_rate_hz: float = 250.0
     autopilot_every: int = 2
+    lockstep: bool = False
 
     def __post_init__(self) -> None:
+        if math.isinf(self.speed) and not self.lockstep:
+            raise ValueError("an unpaced simulator (speed inf, --speed max) needs --lockstep")
         if self.count < 1 or self.count > 254:
             raise ValueError(f"count must be 1..254 (MAVLink system ids), got {self.count}")
         if self.spawn_enu_m is not None and len(self.spawn_enu_m) != self.count:
@@ -373,6 +380,8 @@ class SimBridge:
         self._task: asyncio.Task[None] | None = None
         self._waiters: list[tuple[Callable[[], bool], asyncio.Future[None]]] = []
         self.slow_warning: str | None = None
+        self.grants = LockstepGrants(config.count) if config.lockstep else None
+        self._granted = asyncio.Event()
 
     # -- lifecycle -------------------------------------------------------------------------
 
@@ -396,7 +405,7 @@ class SimBridge:
                 self.endpoints.append(
                     VehicleEndpoint(
                         i,
-                        self.world.receive,
+                        self._on_frames if self.grants is not None else self.world.receive,
                         ports=self.config.ports,
                         signing_key=self.config.signing_key,
                         gcs_mirror=self.config.gcs_mirror,
@@ -408,7 +417,8 @@ class SimBridge:
         for endpoint in self.endpoints:
             endpoint.start()
         self.clock.start()
-        self._task = asyncio.create_task(self._run(), name="sim-bridge world")
+        run = self._run_lockstep() if self.grants is not None else self._run()
+        self._task = asyncio.create_task(run, name="sim-bridge world")
 
     async def stop(self) -> None:
         """Stop the world task and close the endpoints (idempotent)."""
@@ -457,6 +467,65 @@ class SimBridge:
                 )
                 log.warning(self.slow_warning)
             await asyncio.sleep(clock.wall_until_s(clock.now_s + dt_s))
+
+    async def _run_lockstep(self) -> None:
+        """As ``_run``, but a step is taken only within the grants; at each grant reached,
+        every vehicle reports its status (repeated while it waits for the next grant)."""
+        world, grants = self.world, self.grants
+        assert world is not None and grants is not None
+        clock = self.clock
+        dt_s = world.dt_s
+        budget_s = self.BATCH_WALL_S
+        while True:
+            batch_start = time.monotonic()
+            ran = 0
+            while (grants.may_step(clock.now_s, dt_s)
+                   and clock.now_s + dt_s <= clock.target_s() + 1e-9):
+                world.step()
+                ran += 1
+                if time.monotonic() - batch_start > budget_s:
+                    break
+            if ran:
+                self._wake_waiters()
+            if grants.may_step(clock.now_s, dt_s):  # paced by --speed, or out of budget
+                if clock.check_lag() and self.slow_warning is None:
+                    self.slow_warning = (
+                        f"sim-bridge: cannot keep up with --speed {self.config.speed:g}; "
+                        f"running at about {clock.real_time_factor():.1f}x real time"
+                    )
+                    log.warning(self.slow_warning)
+                await asyncio.sleep(clock.wall_until_s(clock.now_s + dt_s))
+                continue
+            if grants.status_due(clock.now_s):
+                self._send_status()
+            self._granted.clear()
+            try:
+                await asyncio.wait_for(self._granted.wait(), STATUS_REPEAT_WALL_S)
+            except TimeoutError:
+                self._send_status()  # a lost grant, or a ground station not yet listening
+            clock.check_lag()  # time spent waiting for the ground station is no credit
+
+    def _on_frames(self, instance: int, frames: list[Frame]) -> None:
+        """Lockstep: grants to the world's gate, everything else to the world."""
+        assert self.world is not None and self.grants is not None
+        rest = []
+        for frame in frames:
+            if frame.msg_id == SIM_LOCKSTEP_GRANT and frame.msg is not None:
+                if self.grants.receive(instance, frame.msg):
+                    self._granted.set()
+            else:
+                rest.append(frame)
+        if rest:
+            self.world.receive(instance, rest)
+
+    def _send_status(self) -> None:
+        """Every vehicle's SIM_LOCKSTEP_STATUS, on its own link after all it sent so far
+        (not through the link model: the handshake is the simulator's, not the radio's)."""
+        world, grants = self.world, self.grants
+        assert world is not None and grants is not None
+        msg = grants.status(self.clock.now_s)
+        for i, endpoint in enumerate(self.endpoints):
+            endpoint.send(world.packers[i].pack(msg))
 
     def _send(self, instance: int, raw: bytes) -> None:
         if instance < len(self.endpoints):

@@ -237,6 +237,11 @@ class MissionPhases:
         self.exit_code = EXIT_NOT_COMPLETED
         self._enter(now_s, Phase.END)
 
+    def abort(self, now_s: float, reason: str) -> None:
+        """ABORTED at once, exit 1, no end action (nothing left to command)."""
+        if not self.finished:
+            self._abort(now_s, reason, EXIT_NOT_COMPLETED)
+
     # ---- phases ------------------------------------------------------------------------
 
     def _step_connect(self, now_s: float) -> None:

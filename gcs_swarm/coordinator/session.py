@@ -1,6 +1,6 @@
 """One coordinator run, sans-IO: fleet + phase machine + control tick + setpoint encoding.
 
-``handle(msg, now_s, source)`` for every decoded packet in; ``tick(now_s)`` at the control
+``handle(msg, now_s)`` for every decoded packet in; ``tick(now_s)`` at the control
 rate returns every (target system id, message) to send: command (re)tries, parameter reads,
 and one setpoint per streamed vehicle. The asyncio app (`gcs_swarm.fly`) only moves bytes
 and owns the clock.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import operator
 import struct
-from collections.abc import Hashable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import overload
@@ -162,9 +162,9 @@ class CoordinatorSession:
         rate = self.mission.control.rate_hz
         return max(rate, ATTITUDE_RATE_HZ) if self.tracker is not None else rate
 
-    def handle(self, msg: MAVLinkMessage, now_s: float, source: Hashable = None) -> None:
+    def handle(self, msg: MAVLinkMessage, now_s: float) -> None:
         """One decoded message from any link."""
-        self.fleet.handle(msg, now_s, source)
+        self.fleet.handle(msg, now_s)
 
     def tick(self, now_s: float) -> list[Outgoing]:
         """Advance phases, compute the control, and return everything to send now."""
@@ -187,6 +187,11 @@ class CoordinatorSession:
     def stop(self, now_s: float, reason: str) -> None:
         """Operator stop: the phase machine runs the end action, then ABORTED."""
         self.phases.stop(now_s, reason)
+
+    def abort(self, now_s: float, reason: str) -> None:
+        """The vehicles cannot be flown any more (their simulator is gone): ABORTED now,
+        without an end action."""
+        self.phases.abort(now_s, reason)
 
     @property
     def finished(self) -> bool:

@@ -81,6 +81,11 @@ class SurveyReplanner:
         """A re-plan is being computed (F is held)."""
         return self._pending is not None
 
+    @property
+    def pending_future(self) -> Future[SurveyPlan] | None:
+        """The re-plan being computed, if any (a lockstep run waits for it)."""
+        return None if self._pending is None else self._pending[0]
+
     def update(self, t_s: float, n_members: int) -> SurveyPlan | None:
         """Start or finish a re-plan; returns the plan that took over in this call, if any."""
         if self._pending is not None:

@@ -2,13 +2,13 @@
 (sans-IO). Messages in with ``handle(msg, now_s, source)``; messages out collected in an
 outbox as (target system id, message) for the app to pack and send on the right link.
 
-Vehicles are keyed by system id, whatever link they arrive on; a system id heard from two
-different sources (two links or two addresses) is reported as a duplicate.
+Vehicles are keyed by system id, whatever link or address they arrive on (the coordinator
+core's path table knows the paths, and which system ids two vehicles share: ``duplicates``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Iterable
+from collections.abc import Iterable
 
 from gcs_swarm.mavlink.dialect import MAVLinkMessage
 from gcs_swarm.mission.domain import Origin
@@ -49,11 +49,11 @@ class Fleet:
             own_system, own_component, timeout_s=command_timeout_s, retries=command_retries
         )
         self.params = ParamReader()
-        self.sources: dict[int, Hashable] = {}
+        #: system ids answered by two different vehicles (set by the core's path table)
         self.duplicates: set[int] = set()
         self._outbox: list[Outgoing] = []
 
-    def handle(self, msg: MAVLinkMessage, now_s: float, source: Hashable = None) -> None:
+    def handle(self, msg: MAVLinkMessage, now_s: float) -> None:
         """Route one decoded message: ACKs, parameter values, vehicle telemetry."""
         header = msg.get_header()
         sys_id = header.srcSystem
@@ -74,10 +74,6 @@ class Fleet:
                 return
             proxy = VehicleProxy(sys_id, strategy_for(int(msg.autopilot)), self.mission_origin)
             self.vehicles[sys_id] = proxy
-        if source is not None and msg_id == HEARTBEAT and header.srcComponent == 1:
-            known = self.sources.setdefault(sys_id, source)
-            if known != source:
-                self.duplicates.add(sys_id)
         proxy.handle(msg, now_s)
 
     def set_mission_origin(self, origin: Origin) -> None:

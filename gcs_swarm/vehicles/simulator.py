@@ -14,6 +14,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import ctypes
+import math
 import signal
 import sys
 from dataclasses import dataclass, field
@@ -56,7 +57,8 @@ class SimPorts:
 @dataclass(frozen=True)
 class SimSpec:
     """What to simulate: start positions (N, 3) mission-frame ENU m, the frame's origin,
-    speed-up K, ports, seed and an optional signing key (64 hex digits)."""
+    speed-up K (inf: ``--speed max``), ports, seed, an optional signing key (64 hex
+    digits), and lockstep (the simulator steps only as far as the coordinator grants)."""
 
     spawn_enu_m: np.ndarray
     origin: Origin
@@ -64,6 +66,7 @@ class SimSpec:
     ports: SimPorts = field(default_factory=SimPorts)
     seed: int = 0
     signing_key_hex: str | None = None
+    lockstep: bool = False
 
     @property
     def count(self) -> int:
@@ -86,13 +89,15 @@ def sim_command(spec: SimSpec, spawn_file: Path) -> list[str]:
     cmd = [
         sys.executable, "-m", "sim_bridge",
         "--count", str(spec.count),
-        "--speed", repr(float(spec.speed)),
+        "--speed", "max" if math.isinf(spec.speed) else repr(float(spec.speed)),
         "--spawn", str(spawn_file),
         "--origin", f"{o.lat_deg!r},{o.lon_deg!r},{o.alt_m!r}",
         "--seed", str(spec.seed),
         "--api-port-base", str(spec.ports.api_port_base),
         "--remote-port-base", str(spec.ports.remote_port_base),
     ]
+    if spec.lockstep:
+        cmd.append("--lockstep")
     if spec.signing_key_hex:
         cmd += ["--signing-key", spec.signing_key_hex]
     return cmd

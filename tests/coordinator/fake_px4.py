@@ -172,12 +172,12 @@ def run_session(session, vehicles: list[FakePx4], t_end: float, on_tick=None,
         for v in vehicles:
             for raw in v.step(t, dt):
                 for frame in parser.feed_datagram(raw):
-                    session.handle(frame.msg, t, source=("udp", v.sys_id))
+                    session.handle(frame.msg, t)
         for sid, msg in session.tick(t):
             raw = packer.pack(msg)
             for reply in by_id[sid].receive(raw, t):
                 for frame in parser.feed_datagram(reply):
-                    session.handle(frame.msg, t, source=("udp", sid))
+                    session.handle(frame.msg, t)
         if on_tick is not None:
             on_tick(t)
         t = round(t + dt, 6)

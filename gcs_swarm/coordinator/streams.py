@@ -1,0 +1,89 @@
+"""Telemetry stream requests with ACK and retry (sans-IO).
+
+Each vehicle is asked, once it is connected, for its origin and home once
+(MAV_CMD_REQUEST_MESSAGE) and for the stream rates the coordinator needs
+(MAV_CMD_SET_MESSAGE_INTERVAL; rate 0 switches a default stream off). COMMAND_ACK names only
+the command id, so two outstanding 511s to one vehicle could not be told apart: the requests of
+a vehicle go one at a time through the fleet's command sender (its timeout and retries), the
+next when the last has its answer. What each request ended with is kept for the summary.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+from gcs_swarm.vehicles.autopilots.base import ModeCommand
+from gcs_swarm.vehicles.commands import Command
+from gcs_swarm.vehicles.fleet import Fleet
+
+MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 511, 512
+NAN = float("nan")
+
+
+def interval_command(msg_id: int, rate_hz: float) -> ModeCommand:
+    """SET_MESSAGE_INTERVAL for ``msg_id`` at ``rate_hz`` (0: off, interval -1)."""
+    interval_us = 1e6 / rate_hz if rate_hz > 0 else -1.0
+    return ModeCommand(MAV_CMD_SET_MESSAGE_INTERVAL,
+                       (float(msg_id), interval_us, NAN, NAN, NAN, NAN, 0.0))
+
+
+def request_command(msg_id: int) -> ModeCommand:
+    """REQUEST_MESSAGE for one ``msg_id``."""
+    return ModeCommand(MAV_CMD_REQUEST_MESSAGE, (float(msg_id), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+
+
+@dataclass
+class _VehicleRequests:
+    queue: list[tuple[str, ModeCommand]]
+    current: Command | None = None
+    results: Counter[str] = field(default_factory=Counter)
+    failed: list[str] = field(default_factory=list)
+
+
+class StreamRequests:
+    """The stream requests of every vehicle of a fleet.
+
+    ``request_once``: message ids asked for once; ``rates_hz``: message id -> rate (0 = off).
+    """
+
+    def __init__(self, fleet: Fleet, request_once: tuple[int, ...],
+                 rates_hz: dict[int, float]) -> None:
+        self.fleet = fleet
+        self._plan: list[tuple[str, ModeCommand]] = (
+            [(f"request {m}", request_command(m)) for m in request_once]
+            + [(f"interval {m} at {r:g} Hz", interval_command(m, r))
+               for m, r in rates_hz.items()])
+        self._by_id: dict[int, _VehicleRequests] = {}
+
+    def poll(self, now_s: float) -> None:
+        """Start each connected vehicle's next request once its last one is answered."""
+        fleet = self.fleet
+        for sid, v in fleet.vehicles.items():
+            if not v.connected:
+                continue
+            state = self._by_id.get(sid)
+            if state is None:
+                state = self._by_id[sid] = _VehicleRequests(list(self._plan))
+            cur = state.current
+            if cur is not None:
+                if not cur.done:
+                    continue
+                state.results[cur.result_name] += 1
+                if cur.failed:
+                    state.failed.append(f"{cur.label}: {cur.result_name}")
+                state.current = None
+            if state.queue:
+                label, spec = state.queue.pop(0)
+                state.current = fleet.command(sid, spec, label, now_s)
+
+    def done(self, sys_id: int) -> bool:
+        """Every request of ``sys_id`` has its answer."""
+        state = self._by_id.get(sys_id)
+        return state is not None and not state.queue and (
+            state.current is None or state.current.done)
+
+    def summary(self) -> dict[str, dict[str, object]]:
+        """Per system id: how the requests ended (counts by result) and the failed ones."""
+        return {str(sid): {"results": dict(s.results), "failed": list(s.failed)}
+                for sid, s in sorted(self._by_id.items())}
