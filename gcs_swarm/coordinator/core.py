@@ -119,7 +119,7 @@ class CoordinatorCore:
                 continue
             msg_id = frame.msg_id
             if msg_id == HEARTBEAT and frame.comp_id == 1:
-                paths.heard_heartbeat(sys_id, path, frame.seq)
+                paths.heard_heartbeat(sys_id, path, frame.seq, now_s)
                 if paths.conflicts:  # two vehicles with one system id: the phases abort
                     session.fleet.duplicates |= paths.conflicts
             elif msg_id == SIM_LOCKSTEP_STATUS:

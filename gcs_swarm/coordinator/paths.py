@@ -7,9 +7,10 @@ direct link) has an alternate path, never an error: packets go to its primary pa
 heard) while that stays fresh, else to the path it was heard on last, which becomes primary.
 
 Two different vehicles set to the same system id are told apart from one vehicle on two paths
-by their HEARTBEAT sequence numbers: one vehicle's heartbeats reach every path with the same
-numbers, two vehicles' numbers run independently. A system id whose paths have each carried
-several heartbeats and share none of their numbers is a conflict (``conflicts``).
+by their HEARTBEAT sequence numbers: one vehicle's heartbeat reaches every path with the same
+number at about the same time, two vehicles' numbers run independently. A system id whose
+paths have each carried several heartbeats within the last few seconds, none of them matched
+on another path, is a conflict (``conflicts``).
 """
 
 from __future__ import annotations
@@ -18,13 +19,16 @@ from collections import deque
 from collections.abc import Hashable, Iterable
 
 Path = tuple[int, Hashable]
-#: a primary path not heard for this long (mission s) gives way to a fresher alternate
-#: (PX4 streams LOCAL_POSITION_NED at >= 30 Hz to us: 1 s is 30 missed packets)
-PATH_STALE_S = 1.0
-#: heartbeat sequence numbers remembered per path, and how many each path needs before two
-#: paths sharing none of them means two vehicles (1 Hz heartbeats: a few seconds)
-HEARTBEAT_SEQS_KEPT = 8
+#: a primary path not heard for this long (mission s) gives way to a fresher alternate: well
+#: inside PX4's offboard-loss timeout (COM_OF_LOSS_T, 1 s), and 9 missed packets of the 30 Hz
+#: LOCAL_POSITION_NED stream the coordinator asks for
+PATH_STALE_S = 0.3
+#: heartbeats (1 Hz) compared between two paths: those of the last HEARTBEAT_WINDOW_S, once
+#: each path has carried HEARTBEAT_SEQS_NEEDED of them
+HEARTBEAT_WINDOW_S = 6.0
 HEARTBEAT_SEQS_NEEDED = 4
+#: one heartbeat on two paths arrives within this of itself (path latencies differ by less)
+HEARTBEAT_MATCH_S = 0.5
 
 
 class PathTable:
@@ -35,7 +39,7 @@ class PathTable:
         self.fixed = list(fixed)
         self._heard_s: dict[int, dict[Path, float]] = {}  # sys id -> path -> last heard
         self._primary: dict[int, Path] = {}
-        self._heartbeat_seqs: dict[int, dict[Path, deque[int]]] = {}
+        self._heartbeat_seqs: dict[int, dict[Path, deque[tuple[int, float]]]] = {}
         self.switches = 0  # times a vehicle's primary path changed
         #: system ids answered by two different vehicles (see the module docstring)
         self.conflicts: set[int] = set()
@@ -49,19 +53,21 @@ class PathTable:
             return
         paths[path] = now_s
 
-    def heard_heartbeat(self, sys_id: int, path: Path, seq: int) -> None:
+    def heard_heartbeat(self, sys_id: int, path: Path, seq: int, now_s: float) -> None:
         """An autopilot HEARTBEAT from ``sys_id`` with sequence number ``seq`` on ``path``."""
-        seqs = self._heartbeat_seqs.setdefault(sys_id, {})
-        mine = seqs.get(path)
-        if mine is None:
-            mine = seqs[path] = deque(maxlen=HEARTBEAT_SEQS_KEPT)
-        mine.append(seq)
-        if len(seqs) < 2 or len(mine) < HEARTBEAT_SEQS_NEEDED:
+        by_path = self._heartbeat_seqs.setdefault(sys_id, {})
+        by_path.setdefault(path, deque()).append((seq, now_s))
+        if len(by_path) < 2:
             return
-        for other_path, other in seqs.items():
-            if (other_path != path and len(other) >= HEARTBEAT_SEQS_NEEDED
-                    and not set(mine) & set(other)):
-                self.conflicts.add(sys_id)
+        since = now_s - HEARTBEAT_WINDOW_S
+        recent: list[deque[tuple[int, float]]] = []
+        for seqs in by_path.values():
+            while seqs and seqs[0][1] < since:
+                seqs.popleft()
+            if len(seqs) >= HEARTBEAT_SEQS_NEEDED:
+                recent.append(seqs)
+        if any(not _match(a, b) for k, a in enumerate(recent) for b in recent[k + 1:]):
+            self.conflicts.add(sys_id)
 
     def route(self, sys_id: int, now_s: float) -> Path | None:
         """Where to send to ``sys_id`` now (None: never heard)."""
@@ -91,3 +97,11 @@ class PathTable:
         for paths in self._heard_s.values():
             out.update(dict.fromkeys(paths))
         return list(out)
+
+
+def _match(a: Iterable[tuple[int, float]], b: Iterable[tuple[int, float]]) -> bool:
+    """Some heartbeat (sequence number, time) of ``a`` arrived on ``b`` too, about then."""
+    times: dict[int, list[float]] = {}
+    for seq, t in b:
+        times.setdefault(seq, []).append(t)
+    return any(abs(t - u) <= HEARTBEAT_MATCH_S for seq, t in a for u in times.get(seq, ()))

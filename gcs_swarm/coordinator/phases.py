@@ -292,7 +292,12 @@ class MissionPhases:
     def _step_preflight(self, now_s: float) -> None:
         plans = [p for p in self.plans.values() if p.active]
         params_done = all(r.done for p in plans for r in p.params.values())
-        if not params_done and now_s - self.phase_since_s < self.config.preflight_timeout_s:
+        # home and position arrive on slow streams (or a lossy link): waited for, as the
+        # parameter reads are, until the preflight timeout
+        known = all(self.fleet.vehicles[p.sys_id].home_lat_lon_alt is not None
+                    and self.fleet.vehicles[p.sys_id].pos_enu_m is not None for p in plans)
+        if (not (params_done and known)
+                and now_s - self.phase_since_s < self.config.preflight_timeout_s):
             return
         cfg = self.config
         for plan in plans:

@@ -5,7 +5,10 @@ Each vehicle is asked, once it is connected, for its origin and home once
 (MAV_CMD_SET_MESSAGE_INTERVAL; rate 0 switches a default stream off). COMMAND_ACK names only
 the command id, so two outstanding 511s to one vehicle could not be told apart: the requests of
 a vehicle go one at a time through the fleet's command sender (its timeout and retries), the
-next when the last has its answer. What each request ended with is kept for the summary.
+next when the last has its answer. A REQUEST_MESSAGE refused because the vehicle has no such
+message yet (PX4 denies HOME_POSITION before its home is set) is asked again
+REQUEST_AGAIN_S later, up to REQUEST_TRIES times. What each request ended with is kept for the
+summary.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from gcs_swarm.vehicles.fleet import Fleet
 
 MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 511, 512
 NAN = float("nan")
+REQUEST_AGAIN_S = 1.0  # mission s
+REQUEST_TRIES = 10
 
 
 def interval_command(msg_id: int, rate_hz: float) -> ModeCommand:
@@ -37,6 +42,9 @@ def request_command(msg_id: int) -> ModeCommand:
 class _VehicleRequests:
     queue: list[tuple[str, ModeCommand]]
     current: Command | None = None
+    #: REQUEST_MESSAGEs to ask again: (due mission time, label, command)
+    again: list[tuple[float, str, ModeCommand]] = field(default_factory=list)
+    tries: Counter[str] = field(default_factory=Counter)
     results: Counter[str] = field(default_factory=Counter)
     failed: list[str] = field(default_factory=list)
 
@@ -69,10 +77,19 @@ class StreamRequests:
             if cur is not None:
                 if not cur.done:
                     continue
-                state.results[cur.result_name] += 1
-                if cur.failed:
-                    state.failed.append(f"{cur.label}: {cur.result_name}")
                 state.current = None
+                state.tries[cur.label] += 1
+                spec = ModeCommand(cur.command, cur.params)
+                if (cur.failed and cur.command == MAV_CMD_REQUEST_MESSAGE
+                        and state.tries[cur.label] < REQUEST_TRIES):
+                    state.again.append((now_s + REQUEST_AGAIN_S, cur.label, spec))
+                else:
+                    state.results[cur.result_name] += 1
+                    if cur.failed:
+                        state.failed.append(f"{cur.label}: {cur.result_name}")
+            if state.again and state.again[0][0] <= now_s and not state.queue:
+                _, label, spec = state.again.pop(0)
+                state.queue.append((label, spec))
             if state.queue:
                 label, spec = state.queue.pop(0)
                 state.current = fleet.command(sid, spec, label, now_s)
@@ -80,7 +97,7 @@ class StreamRequests:
     def done(self, sys_id: int) -> bool:
         """Every request of ``sys_id`` has its answer."""
         state = self._by_id.get(sys_id)
-        return state is not None and not state.queue and (
+        return state is not None and not state.queue and not state.again and (
             state.current is None or state.current.done)
 
     def summary(self) -> dict[str, dict[str, object]]:
