@@ -19,7 +19,7 @@ KEY = SigningKey.from_hex("42" * 32)
 
 
 def _path(link: int, sys_id: int) -> Path:
-    return (link, ("10.0.0.%d" % sys_id, 14580 + sys_id))
+    return (link, (f"10.0.0.{sys_id}", 14580 + sys_id))
 
 
 def run_core(core: CoordinatorCore, vehicles: dict[Path, FakePx4], t_end_s: float, *,
@@ -190,7 +190,7 @@ def test_stream_requests_are_acknowledged_one_at_a_time_and_retried() -> None:
     core = CoordinatorCore(session, [LinkSpec()])
     run_core(core, vehicles, 30.0)
     want = len(core.streams._plan)
-    for path, v in vehicles.items():
+    for v in vehicles.values():
         assert core.streams.done(v.sys_id)
         # each request reached the vehicle once after its first packet was lost
         assert len(v.seen_commands) == want == len(set(v.seen_commands))
