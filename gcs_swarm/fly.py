@@ -164,6 +164,7 @@ class FlyApp:
         while not core.finished:
             due = core.next_timer()
             if due is None:
+                self.flush()  # a grant for a vehicle heard late
                 self._progress.clear()
                 try:
                     await asyncio.wait_for(self._progress.wait(), REGRANT_WALL_S)

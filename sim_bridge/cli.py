@@ -121,6 +121,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--spawn", default="grid:3", help="grid:SPACING (m) or a YAML file")
     p.add_argument("--gcs-mirror", action="store_true", help="also talk to 127.0.0.1:14550")
+    p.add_argument(
+        "--mirror-port-base",
+        type=int,
+        default=18570,
+        help="with --gcs-mirror: vehicle i binds this + i",
+    )
+    p.add_argument(
+        "--mirror-remote-port", type=int, default=14550, help="with --gcs-mirror: where it sends"
+    )
     p.add_argument("--signing-key", help="MAVLink 2 signing key, 64 hex digits")
     p.add_argument("--seed", type=int, default=0, help="random seed (wind, noise, link loss)")
     p.add_argument(
@@ -153,7 +162,8 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         failures: tuple[FailureEvent, ...] = tuple(parse_fail(spec) for spec in args.fail)
     except (SigningKeyError, FailureSpecError) as exc:
         raise UsageError(str(exc)) from None
-    for port in (args.api_port_base, args.remote_port_base):
+    for port in (args.api_port_base, args.remote_port_base, args.mirror_port_base,
+                 args.mirror_remote_port):
         if not 1 <= port <= 65535 - args.count:
             raise UsageError(f"port base {port} out of range")
     try:
@@ -172,6 +182,8 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
                 host=args.host,
                 api_port_base=args.api_port_base,
                 remote_port_base=args.remote_port_base,
+                mirror_port_base=args.mirror_port_base,
+                mirror_remote_port=args.mirror_remote_port,
             ),
         )
     except UsageError:

@@ -124,7 +124,7 @@ class CoordinatorCore:
                     session.fleet.duplicates |= paths.conflicts
             elif msg_id == SIM_LOCKSTEP_STATUS:
                 if self.lockstep is not None:
-                    self.lockstep.on_status(sys_id, msg)
+                    self._queue(self.lockstep.on_status(sys_id, msg), now_s)
                 continue
             if (msg_id == LOCAL_POSITION_NED and self._on_vehicle_time is not None
                     and sys_id in vehicles):

@@ -49,13 +49,18 @@ class LockstepGate:
         """System ids of every simulated vehicle heard from (each is granted)."""
         return sorted(self._reached_us)
 
-    def on_status(self, sys_id: int, msg: MAVLinkMessage) -> None:
+    def on_status(self, sys_id: int, msg: MAVLinkMessage) -> list[tuple[int, MAVLinkMessage]]:
         """A SIM_LOCKSTEP_STATUS from vehicle ``sys_id`` (repeats and stale ones are fine:
-        what a vehicle has reached never goes back)."""
+        what a vehicle has reached never goes back). Returns the grant to send a vehicle
+        heard for the first time after the first tick (the others already have theirs)."""
         self.statuses += 1
         grant = int(msg.grant_usec)
+        new = sys_id not in self._reached_us
         if grant >= self._reached_us.get(sys_id, -1):
             self._reached_us[sys_id] = grant
+        if new and self.tick_us > grant:
+            return [(sys_id, self._grant(sys_id))]
+        return []
 
     def due_s(self) -> float | None:
         """The next tick's time once every vehicle has stepped to it, else None (wait)."""
@@ -82,6 +87,8 @@ class LockstepGate:
 
     def grants(self) -> list[tuple[int, MAVLinkMessage]]:
         """The grants for the next tick (again: after a grant may have been lost)."""
-        tick = self.tick_us
-        return [(sid, mavlink2.MAVLink_sim_lockstep_grant_message(
-                    sid, MAV_COMP_ID_AUTOPILOT1, tick)) for sid in self.peers]
+        return [(sid, self._grant(sid)) for sid in self.peers]
+
+    def _grant(self, sys_id: int) -> MAVLinkMessage:
+        return mavlink2.MAVLink_sim_lockstep_grant_message(
+            sys_id, MAV_COMP_ID_AUTOPILOT1, self.tick_us)

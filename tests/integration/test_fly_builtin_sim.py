@@ -15,7 +15,8 @@ from gcs_swarm.fly import run_fly
 
 pytestmark = pytest.mark.integration
 
-SPEED = 5.0
+#: the built-in simulator runs in lockstep: as fast as possible, same flight as at 1x
+SPEED = "max"
 D_C = 0.5
 PHASE_ORDER = ["connect", "preflight", "arm", "takeoff", "offboard", "join", "run", "end",
                "done"]

@@ -24,7 +24,8 @@ from gcs_swarm.fly import run_fly
 
 pytestmark = pytest.mark.integration
 
-SPEED = 5.0
+#: the built-in simulator runs in lockstep: as fast as possible, same flight as at 1x
+SPEED = "max"
 FLOOD_SYSID = 200
 #: a child that sends LOCAL_POSITION_NED (a message the coordinator decodes) from a stranger
 #: system id to the coordinator's first port: bursts of 500 packets every 10 ms (~50k/s,

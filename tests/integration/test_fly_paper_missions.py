@@ -17,9 +17,9 @@ from gcs_swarm.mission.loader import load_mission
 pytestmark = pytest.mark.integration
 
 MISSIONS = Path(__file__).parents[2] / "missions/paper"
-#: 10x flies too, but on a loaded 2-core machine a 0.1 s stall of the coordinator is then a
-#: full COM_OF_LOSS_T (1 s) without setpoints and PX4's offboard-loss failsafe takes over
-SPEED = 5.0
+#: the built-in simulator runs in lockstep: as fast as possible, the same flight as at 1x
+#: (test_fly_lockstep.py), whatever else the machine is doing
+SPEED = "max"
 D_C = 0.5
 
 

@@ -18,7 +18,8 @@ from gcs_swarm.fly import run_fly
 pytestmark = pytest.mark.integration
 
 MISSION = Path(__file__).parents[2] / "missions/paper/sitl-crop-field.yaml"
-SPEED = 5.0
+#: the built-in simulator runs in lockstep: as fast as possible, same flight as at 1x
+SPEED = "max"
 D_C = 0.5
 
 

@@ -17,7 +17,8 @@ from gcs_swarm.mission.loader import load_mission
 
 pytestmark = pytest.mark.integration
 
-SPEED = 8.0
+#: the built-in simulator runs in lockstep: as fast as possible, same flight as at 1x
+SPEED = "max"
 ALTITUDE_TOL_M = 0.5
 
 

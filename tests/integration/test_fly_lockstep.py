@@ -1,0 +1,173 @@
+"""Lockstep between `fly` and the simulator: the same seed gives byte-identical trajectories
+at any speed-up and on a loaded machine, and a vehicle heard on two paths flies normally.
+
+Each flight runs in its own child process on its own ports (so several fly at once); the
+comparison is of the bytes of trajectory.csv, which hold every logged position and velocity."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_fly_helpers import (
+    ROOT,
+    fly_args,
+    fly_child,
+    footprint_coverage,
+    free_port_bases,
+    read_summary,
+    sim_bridge_child,
+    stop,
+)
+
+from gcs_swarm.fly import run_fly
+
+pytestmark = pytest.mark.integration
+
+MISSIONS = ROOT / "missions/paper"
+D_C = 0.5  # the crop field's d_c (m)
+FORMS = ["velocity", "position", "attitude"]
+#: wall seconds a flight may take here, loaded (a 206 s mission at 1x, plus start-up)
+FLIGHT_WALL_S = 400.0
+
+
+def _crop_field(tmp: Path, form: str, duration_s: float | None = None) -> Path:
+    text = (MISSIONS / "sitl-crop-field.yaml").read_text().replace(
+        "setpoint: velocity", f"setpoint: {form}")
+    if duration_s is not None:  # a prefix of the mission: its deadline ends the task
+        assert "duration: 190" in text
+        text = text.replace("duration: 190", f"duration: {duration_s:g}")
+    path = tmp / f"crop-{form}-{duration_s}.yaml"
+    path.write_text(text)
+    return path
+
+
+def _fly_all(runs: dict[str, tuple[Path, object]], tmp: Path,
+             count: int = 3) -> dict[str, tuple[int, Path]]:
+    """Fly every (mission, speed) at once, each in its own process and ports; name ->
+    (exit status, output directory)."""
+    procs = {}
+    for name, (mission, speed) in runs.items():
+        out = tmp / name
+        procs[name] = (fly_child(fly_args(mission, out, speed=speed,
+                                          sim_ports=free_port_bases(count))), out)
+    done = {}
+    for name, (proc, out) in procs.items():
+        try:
+            proc.wait(FLIGHT_WALL_S)
+        finally:
+            stop(proc)
+        done[name] = (proc.returncode, out)
+    return done
+
+
+@pytest.mark.parametrize("form", FORMS)
+def test_trajectory_is_byte_identical_at_speed_1_10_and_max(tmp_path, form) -> None:
+    """The crop field's first 15 s of task (take-off, join, the first strip) flown at 1x,
+    10x and as fast as possible, all three at once: the same bytes."""
+    mission = _crop_field(tmp_path, form, duration_s=15)
+    runs = _fly_all({"x1": (mission, 1.0), "x10": (mission, 10.0), "max": (mission, "max")},
+                    tmp_path)
+    traj = {name: (out / "trajectory.csv").read_bytes() for name, (_, out) in runs.items()}
+    assert len(traj["max"].splitlines()) > 3 * 15 * 20  # 3 vehicles, 15 s, 20 Hz rows
+    assert traj["x1"] == traj["max"] and traj["x10"] == traj["max"]
+    summaries = {name: read_summary(out) for name, (_, out) in runs.items()}
+    assert {s["speed"] for s in summaries.values()} == {1.0, 10.0, "max"}
+    assert all(s["lockstep"] for s in summaries.values())
+
+
+def _busy(n: int) -> list[subprocess.Popen[bytes]]:
+    """``n`` processes that each keep a core busy."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+
+
+def _figures(out: Path) -> dict[str, object]:
+    s = read_summary(out)
+    return {k: s[k] for k in ("completed", "coverage_fraction", "min_separation_flight_m",
+                              "max_speed_mps", "vehicles_lost", "duration_s")}
+
+
+@pytest.mark.parametrize(("mission_name", "form", "count"), [
+    ("sitl-crop-field.yaml", "velocity", 3),
+    ("sitl-crop-field.yaml", "position", 3),
+    ("sitl-crop-field.yaml", "attitude", 3),
+    ("case5-failures.yaml", None, 9),
+])
+def test_a_loaded_machine_flies_the_same_mission(tmp_path, mission_name, form, count) -> None:
+    """Flown alone as fast as possible, then at 10x beside three processes that keep both
+    cores busy: the same trajectory, so the same coverage and separation."""
+    mission = (_crop_field(tmp_path, form) if form is not None
+               else MISSIONS / mission_name)
+    (code_idle, out_idle), = _fly_all({"idle": (mission, "max")}, tmp_path, count).values()
+    busy = _busy(3)
+    try:
+        (code_busy, out_busy), = _fly_all({"busy": (mission, 10.0)}, tmp_path, count).values()
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    assert code_idle == code_busy == 0, read_summary(out_busy)["events"]
+    assert _figures(out_idle) == _figures(out_busy)
+    assert (out_idle / "trajectory.csv").read_bytes() == (out_busy / "trajectory.csv").read_bytes()
+    fig = _figures(out_busy)
+    if form is not None:  # the crop field: covered, vehicles apart (DESIGN.md's figures)
+        data = np.loadtxt(out_busy / "trajectory.csv", delimiter=",", skiprows=1)
+        assert footprint_coverage(data[:, 2:4], 32, 40) >= 0.99
+        assert fig["min_separation_flight_m"] >= D_C
+    else:  # case 5: the four scheduled losses, survivors apart
+        assert fig["vehicles_lost"] == [2, 5, 7, 9]
+        assert fig["min_separation_flight_m"] >= D_C
+
+
+def test_vehicles_heard_on_two_paths_fly_normally(tmp_path) -> None:
+    """Every vehicle of an external lockstep simulator is heard on two links (its API port
+    and its GCS mirror port, as a second radio or mavlink-router would give): an alternate
+    path each, the mission completes, and the outputs name each vehicle once."""
+    mission = MISSIONS / "sitl-crop-field.yaml"
+    text = mission.read_text().replace("duration: 190", "duration: 30")
+    short = tmp_path / "crop-30.yaml"
+    short.write_text(text)
+    api, remote = free_port_bases(3)
+    mirror_base, mirror_remote = free_port_bases(3)
+    sim = sim_bridge_child(
+        3, "max", (api, remote), "--lockstep", "--gcs-mirror", "--spawn", _spawn_file(tmp_path),
+        "--mirror-port-base", str(mirror_base), "--mirror-remote-port", str(mirror_remote))
+    out = tmp_path / "out"
+    try:
+        code = run_fly(fly_args(short, out, speed="max", lockstep=True, connect=[
+            f"udpin://127.0.0.1:{remote + i}" for i in range(3)] + [
+            f"udpin://127.0.0.1:{mirror_remote}"]))
+    finally:
+        stop(sim)
+    summary = read_summary(out)
+    assert code in (0, 1), summary["events"]  # 30 s is the deadline: a prefix of the survey
+    assert not any("duplicate" in e for e in summary["events"])
+    assert summary["vehicles_lost"] == [] and summary["vehicles_dropped"] == []
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    assert sorted(set(data[:, 1].astype(int))) == [1, 2, 3]
+    assert summary["min_separation_flight_m"] >= D_C
+    # every vehicle was heard on both links: the mirror link's packets are in the tlog too
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(out / "flight.tlog"))
+    beats: dict[int, int] = {}
+    while (m := log.recv_match(type="HEARTBEAT")) is not None:
+        if m.get_srcSystem() in (1, 2, 3):
+            beats[m.get_srcSystem()] = beats.get(m.get_srcSystem(), 0) + 1
+    log.close()
+    task_s = json.loads((out / "summary.json").read_text())["duration_s"]
+    for sid in (1, 2, 3):  # 1 Hz on each of two links over the flight (> task time)
+        assert beats.get(sid, 0) >= 2 * task_s, (sid, beats)
+
+
+def _spawn_file(tmp: Path) -> str:
+    """The crop field's start positions, for the external simulator."""
+    from gcs_swarm.mission.loader import load_mission
+    from gcs_swarm.vehicles.simulator import write_spawn_file
+
+    m = load_mission(MISSIONS / "sitl-crop-field.yaml")
+    return str(write_spawn_file(tmp / "spawn.yaml", m.vehicles.initial_positions_m))

@@ -1,0 +1,79 @@
+"""``sim-bridge --lockstep`` over real loopback UDP with the real world: the world steps only
+within the ground station's grants, and each vehicle's status follows all it sent."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import socket
+
+import pytest
+from test_endpoint import TIMEOUT_S, _listen, _plan
+
+from gcs_swarm.mavlink import Frame, FrameParser, Packer
+from gcs_swarm.mavlink.dialect import mavlink2
+from sim_bridge.world import SimBridge, SimConfig
+
+STATUS = mavlink2.MAVLINK_MSG_ID_SIM_LOCKSTEP_STATUS
+
+
+async def _until_status(sock: socket.socket, parser: FrameParser, grant_us: int,
+                        seen: list[Frame]) -> Frame:
+    """Read frames (appended to ``seen``) until a status reporting ``grant_us``."""
+    loop = asyncio.get_running_loop()
+    while True:
+        data = await asyncio.wait_for(loop.sock_recv(sock, 65535), TIMEOUT_S)
+        for frame in parser.feed_datagram(data):
+            seen.append(frame)
+            if frame.msg_id == STATUS and frame.msg.grant_usec == grant_us:
+                return frame
+
+
+def _grant(sock: socket.socket, packer: Packer, port: int, sys_id: int, grant_us: int) -> None:
+    sock.sendto(packer.pack(mavlink2.MAVLink_sim_lockstep_grant_message(sys_id, 1, grant_us)),
+                ("127.0.0.1", port))
+
+
+@pytest.mark.parametrize("speed", [math.inf, 20.0])
+async def test_world_steps_to_the_smallest_grant_and_reports_after_its_telemetry(
+        speed: float) -> None:
+    plan = _plan()
+    listeners = [_listen(plan.remote_port_base + k) for k in (0, 1)]
+    parsers = [FrameParser(), FrameParser()]
+    gcs = Packer(245, 190)
+    config = SimConfig(count=2, speed=speed, ports=plan, lockstep=True)
+    try:
+        async with SimBridge(config) as sim:
+            dt = 1.0 / config.physics_rate_hz
+            seen: list[list[Frame]] = [[], []]
+            # before any grant: a status at time 0 from each vehicle, and no step taken
+            for k in (0, 1):
+                first = await _until_status(listeners[k], parsers[k], 0, seen[k])
+                assert first.sys_id == k + 1 and first.msg.time_usec == 0
+            assert sim.clock.now_s == 0.0
+            # vehicle 1 granted 0.5 s, vehicle 2 nothing: the world waits for the smaller
+            _grant(listeners[0], gcs, plan.api_port(0), 1, 500_000)
+            await asyncio.sleep(0)  # let it receive (no step may follow)
+            assert sim.clock.now_s == 0.0
+            # both granted 0.1 s (vehicle 1's larger grant stands, the smallest rules)
+            _grant(listeners[1], gcs, plan.api_port(1), 2, 100_000)
+            for k in (0, 1):
+                status = await _until_status(listeners[k], parsers[k], 100_000, seen[k])
+                # stepped as far as a whole 4 ms step fits, never past the grant
+                assert 0.1 - dt < status.msg.time_usec * 1e-6 <= 0.1 + 1e-9
+                times = [f.msg.time_boot_ms for f in seen[k]
+                         if hasattr(f.msg, "time_boot_ms")]  # HEARTBEAT-rate and faster streams
+                assert times and max(times) <= 100  # all telemetry came before the status
+            assert 0.1 - dt < sim.clock.now_s <= 0.1 + 1e-9
+            # a repeated status while waiting: unchanged (a grant lost on the way is recovered)
+            again = await _until_status(listeners[0], parsers[0], 100_000, [])
+            assert again.msg.time_usec == status.msg.time_usec
+            assert sim.clock.now_s == pytest.approx(status.msg.time_usec * 1e-6, abs=1e-9)
+    finally:
+        for s in listeners:
+            s.close()
+
+
+def test_unpaced_simulator_needs_lockstep() -> None:
+    with pytest.raises(ValueError, match="needs --lockstep"):
+        SimConfig(count=1, speed=math.inf)
