@@ -35,9 +35,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from gcs_swarm.clocks import MissionClock
 from gcs_swarm.coordinator.phases import Phase, VehiclePlan
 from gcs_swarm.coordinator.session import GCS_SYSTEM_ID, CoordinatorSession
-from gcs_swarm.fly import FlyApp, MissionClock
+from gcs_swarm.fly import FlyApp
 from gcs_swarm.mavlink import Packer
 from gcs_swarm.mavlink.dialect import mavlink2
 from gcs_swarm.mission.loader import load_mission
@@ -236,7 +237,8 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
                 profiler.stop()
                 break
             t0 = time.perf_counter()
-            app.send_all(session.tick(clock.now_s()))
+            app.core.handle_timer(clock.now_s())
+            app.flush()
             dt = time.perf_counter() - t0
             if cpu0 is not None:
                 ticks.append(dt)
@@ -252,8 +254,7 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
         while gen.is_alive() and time.monotonic() < gen_end:  # noqa: ASYNC110 (a process)
             await asyncio.sleep(0.05)
         await asyncio.sleep(0.2)
-        link = app.links[0]
-        rx = link._sock.rx_datagrams if link._sock is not None else 0  # type: ignore[attr-defined]
+        rx = app.transports[0].rx_datagrams  # type: ignore[attr-defined]
         await app.close()
         arr = np.array(ticks) * 1e3
         return {"n": n, "cpu_pct": 100.0 * cpu / duration_s,
