@@ -171,3 +171,37 @@ def _spawn_file(tmp: Path) -> str:
 
     m = load_mission(MISSIONS / "sitl-crop-field.yaml")
     return str(write_spawn_file(tmp / "spawn.yaml", m.vehicles.initial_positions_m))
+
+
+def test_free_running_simulator_that_stalls_slows_the_coordinator_instead_of_losing_it(
+        tmp_path) -> None:
+    """Without lockstep (``--connect`` to a free-running ``sim-bridge --speed 8``) the
+    coordinator follows the vehicles' own time: a simulator frozen for 2 s of wall time
+    (SIGSTOP; 16 s of mission time at 8x, five link timeouts) loses no vehicle."""
+    import signal
+    import time
+
+    from test_fly_helpers import BARRIER3, wait_for_line, write_mission
+
+    FREEZE_WALL_S = 2.0
+    mission = write_mission(tmp_path, BARRIER3.format(duration=40))
+    ports = free_port_bases(3)
+    sim = sim_bridge_child(3, 8.0, ports)
+    fly = None
+    try:
+        urls = [f"udpin://127.0.0.1:{ports[1] + i}" for i in range(3)]
+        fly = fly_child(fly_args(mission, tmp_path / "out", connect=urls, speed=8.0,
+                                 quiet=False))
+        wait_for_line(fly, lambda s: "phase run" in s, timeout_s=120)
+        sim.send_signal(signal.SIGSTOP)
+        time.sleep(FREEZE_WALL_S)  # the fault injected is a freeze of this length, not a wait
+        sim.send_signal(signal.SIGCONT)
+        fly.wait(FLIGHT_WALL_S)
+    finally:
+        if fly is not None:
+            stop(fly)
+        stop(sim)
+    summary = read_summary(tmp_path / "out")
+    assert fly.returncode == 0, summary["events"]
+    assert summary["vehicles_lost"] == [] and summary["vehicles_dropped"] == []
+    assert summary["lockstep"] is False
