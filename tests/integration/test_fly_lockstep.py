@@ -46,38 +46,42 @@ def _crop_field(tmp: Path, form: str, duration_s: float | None = None) -> Path:
     return path
 
 
-def _fly_all(runs: dict[str, tuple[Path, object]], tmp: Path,
-             count: int = 3) -> dict[str, tuple[int, Path]]:
-    """Fly every (mission, speed) at once, each in its own process and ports; name ->
-    (exit status, output directory)."""
+def _fly_all(runs: dict[str, tuple[Path, object, int]],
+             tmp: Path) -> dict[str, tuple[int, Path]]:
+    """Fly every (mission, speed, vehicle count) at once, each in its own process and ports;
+    name -> (exit status, output directory)."""
     procs = {}
-    for name, (mission, speed) in runs.items():
+    for name, (mission, speed, count) in runs.items():
         out = tmp / name
         procs[name] = (fly_child(fly_args(mission, out, speed=speed,
                                           sim_ports=free_port_bases(count))), out)
     done = {}
     for name, (proc, out) in procs.items():
         try:
-            proc.wait(FLIGHT_WALL_S)
+            proc.communicate(timeout=FLIGHT_WALL_S)  # (reads its pipes: it never blocks)
         finally:
             stop(proc)
         done[name] = (proc.returncode, out)
     return done
 
 
-@pytest.mark.parametrize("form", FORMS)
-def test_trajectory_is_byte_identical_at_speed_1_10_and_max(tmp_path, form) -> None:
-    """The crop field's first 15 s of task (take-off, join, the first strip) flown at 1x,
-    10x and as fast as possible, all three at once: the same bytes."""
-    mission = _crop_field(tmp_path, form, duration_s=15)
-    runs = _fly_all({"x1": (mission, 1.0), "x10": (mission, 10.0), "max": (mission, "max")},
-                    tmp_path)
-    traj = {name: (out / "trajectory.csv").read_bytes() for name, (_, out) in runs.items()}
-    assert len(traj["max"].splitlines()) > 3 * 15 * 20  # 3 vehicles, 15 s, 20 Hz rows
-    assert traj["x1"] == traj["max"] and traj["x10"] == traj["max"]
-    summaries = {name: read_summary(out) for name, (_, out) in runs.items()}
-    assert {s["speed"] for s in summaries.values()} == {1.0, 10.0, "max"}
-    assert all(s["lockstep"] for s in summaries.values())
+def test_trajectory_is_byte_identical_at_speed_1_10_and_max(tmp_path) -> None:
+    """The crop field's first 15 s of task (take-off, join, the first strip) in each setpoint
+    form, flown at 1x, 10x and as fast as possible, all nine flights at once: per form, the
+    same bytes."""
+    speeds = {"x1": 1.0, "x10": 10.0, "max": "max"}
+    missions = {form: _crop_field(tmp_path, form, duration_s=15) for form in FORMS}
+    runs = _fly_all({f"{form}-{name}": (missions[form], speed, 3)
+                     for form in FORMS for name, speed in speeds.items()}, tmp_path)
+    for form in FORMS:
+        traj = {name: (tmp_path / f"{form}-{name}" / "trajectory.csv").read_bytes()
+                for name in speeds}
+        assert len(traj["max"].splitlines()) > 3 * 15 * 20, form  # 3 vehicles, 15 s, 20 Hz
+        assert traj["x1"] == traj["max"] and traj["x10"] == traj["max"], form
+        summaries = [read_summary(tmp_path / f"{form}-{name}") for name in speeds]
+        assert [s["speed"] for s in summaries] == [1.0, 10.0, "max"]
+        assert all(s["lockstep"] and s["setpoint_form"] == form for s in summaries)
+    assert {code for code, _ in runs.values()} <= {0, 1}  # 15 s is the survey's deadline
 
 
 def _busy(n: int) -> list[subprocess.Popen[bytes]]:
@@ -91,36 +95,38 @@ def _figures(out: Path) -> dict[str, object]:
                               "max_speed_mps", "vehicles_lost", "duration_s")}
 
 
-@pytest.mark.parametrize(("mission_name", "form", "count"), [
-    ("sitl-crop-field.yaml", "velocity", 3),
-    ("sitl-crop-field.yaml", "position", 3),
-    ("sitl-crop-field.yaml", "attitude", 3),
-    ("case5-failures.yaml", None, 9),
-])
-def test_a_loaded_machine_flies_the_same_mission(tmp_path, mission_name, form, count) -> None:
-    """Flown alone as fast as possible, then at 10x beside three processes that keep both
-    cores busy: the same trajectory, so the same coverage and separation."""
-    mission = (_crop_field(tmp_path, form) if form is not None
-               else MISSIONS / mission_name)
-    (code_idle, out_idle), = _fly_all({"idle": (mission, "max")}, tmp_path, count).values()
+#: the missions of the loaded-machine test: (mission file, setpoint form or None, vehicles)
+LOADED = [("sitl-crop-field.yaml", form, 3) for form in FORMS] + [("case5-failures.yaml", None, 9)]
+
+
+@pytest.mark.timeout(1200)
+def test_a_loaded_machine_flies_the_same_missions(tmp_path, reference_flight) -> None:
+    """The crop field in each form and case 5, flown all at once beside three processes that
+    keep both cores busy: each gives the trajectory its reference flight gave (flown
+    without that load, test_fly_paper_missions.py), so the same coverage and separation."""
+    refs = {f"{Path(m).stem}-{form}": (reference_flight(m, form), count)
+            for m, form, count in LOADED}
     busy = _busy(3)
     try:
-        (code_busy, out_busy), = _fly_all({"busy": (mission, 10.0)}, tmp_path, count).values()
+        runs = _fly_all({name: (mission, "max", count)
+                         for name, ((_, _, mission), count) in refs.items()}, tmp_path)
     finally:
         for p in busy:
             p.kill()
             p.wait()
-    assert code_idle == code_busy == 0, read_summary(out_busy)["events"]
-    assert _figures(out_idle) == _figures(out_busy)
-    assert (out_idle / "trajectory.csv").read_bytes() == (out_busy / "trajectory.csv").read_bytes()
-    fig = _figures(out_busy)
-    if form is not None:  # the crop field: covered, vehicles apart (DESIGN.md's figures)
-        data = np.loadtxt(out_busy / "trajectory.csv", delimiter=",", skiprows=1)
-        assert footprint_coverage(data[:, 2:4], 32, 40) >= 0.99
-        assert fig["min_separation_flight_m"] >= D_C
-    else:  # case 5: the four scheduled losses, survivors apart
-        assert fig["vehicles_lost"] == [2, 5, 7, 9]
-        assert fig["min_separation_flight_m"] >= D_C
+    for name, ((code_ref, out_ref, _), _) in refs.items():
+        code, out = runs[name]
+        assert code == code_ref == 0, (name, read_summary(out)["events"][-5:])
+        assert _figures(out) == _figures(out_ref), name
+        traj = (out / "trajectory.csv").read_bytes()
+        assert traj == (out_ref / "trajectory.csv").read_bytes(), name
+        fig = _figures(out)
+        assert fig["min_separation_flight_m"] >= D_C, name
+        if name.startswith("sitl-crop-field"):  # covered (DESIGN.md's SITL case)
+            data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+            assert footprint_coverage(data[:, 2:4], 32, 40) >= 0.99, name
+        else:  # case 5: its four scheduled losses
+            assert fig["vehicles_lost"] == [2, 5, 7, 9]
 
 
 def test_vehicles_heard_on_two_paths_fly_normally(tmp_path) -> None:

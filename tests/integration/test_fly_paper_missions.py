@@ -1,6 +1,7 @@
-"""The paper's flown missions with `fly` on the built-in simulator (sped up): the section 8.3
-crop field in each setpoint form (velocity, position, attitude; test_fly_setpoint_forms.py
-adds the tlog rate checks of each form on a shortened field), and case 5's failures."""
+"""The paper's flown missions with `fly` on the built-in simulator (in lockstep, as fast as
+possible: the flight of any speed-up, test_fly_lockstep.py): the section 8.3 crop field in
+each setpoint form (velocity, position, attitude; test_fly_setpoint_forms.py adds the tlog rate
+checks of each form on a shortened field), and case 5's failures."""
 
 from __future__ import annotations
 
@@ -8,18 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_fly_helpers import fly_args, footprint_coverage, free_port_bases, read_summary
+from test_fly_helpers import footprint_coverage, read_summary
 
 from gcs_swarm.coverage.task_motion import motion_for
-from gcs_swarm.fly import run_fly
 from gcs_swarm.mission.loader import load_mission
 
 pytestmark = pytest.mark.integration
 
 MISSIONS = Path(__file__).parents[2] / "missions/paper"
-#: the built-in simulator runs in lockstep: as fast as possible, the same flight as at 1x
-#: (test_fly_lockstep.py), whatever else the machine is doing
-SPEED = "max"
 D_C = 0.5
 
 
@@ -30,12 +27,10 @@ def _swarm_velocity(data: np.ndarray, t0: float, t1: float) -> np.ndarray:
 
 
 @pytest.mark.parametrize("form", ["velocity", "position", "attitude"])
-def test_crop_field_is_covered_with_the_papers_turns(tmp_path, form) -> None:
-    text = (MISSIONS / "sitl-crop-field.yaml").read_text()
-    mission_path = tmp_path / "crop.yaml"
-    mission_path.write_text(text.replace("setpoint: velocity", f"setpoint: {form}"))
-    out = tmp_path / "out"
-    code = run_fly(fly_args(mission_path, out, speed=SPEED, sim_ports=free_port_bases(3)))
+def test_crop_field_is_covered_with_the_papers_turns(reference_flight, form) -> None:
+    # flown once at --speed max (lockstep: the flight of any speed), shared with
+    # test_fly_lockstep.py's loaded-machine test
+    code, out, mission_path = reference_flight("sitl-crop-field.yaml", form)
     summary = read_summary(out)
     assert code == 0, "\n".join(summary["events"])
     assert summary["setpoint_form"] == form
@@ -73,10 +68,8 @@ def test_crop_field_is_covered_with_the_papers_turns(tmp_path, form) -> None:
     assert np.linalg.norm(data[:, 5:8], axis=1).max() <= 3.5
 
 
-def test_case5_survivors_repartition_after_each_loss(tmp_path) -> None:
-    mission_path = MISSIONS / "case5-failures.yaml"
-    out = tmp_path / "out"
-    code = run_fly(fly_args(mission_path, out, speed=SPEED, sim_ports=free_port_bases(9)))
+def test_case5_survivors_repartition_after_each_loss(reference_flight) -> None:
+    code, out, _ = reference_flight("case5-failures.yaml", None)
     summary = read_summary(out)
     events = summary["events"]
     assert code == 0, "\n".join(events)
