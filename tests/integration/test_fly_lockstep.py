@@ -31,8 +31,9 @@ pytestmark = pytest.mark.integration
 MISSIONS = ROOT / "missions/paper"
 D_C = 0.5  # the crop field's d_c (m)
 FORMS = ["velocity", "position", "attitude"]
-#: wall seconds a flight may take here, loaded (a 206 s mission at 1x, plus start-up)
-FLIGHT_WALL_S = 400.0
+#: wall seconds a flight may take here, loaded (a 206 s mission at 1x, plus start-up; the
+#: loaded-machine test's flights share two cores with each other and three busy processes)
+FLIGHT_WALL_S = 900.0
 
 
 def _crop_field(tmp: Path, form: str, duration_s: float | None = None) -> Path:
@@ -99,7 +100,7 @@ def _figures(out: Path) -> dict[str, object]:
 LOADED = [("sitl-crop-field.yaml", form, 3) for form in FORMS] + [("case5-failures.yaml", None, 9)]
 
 
-@pytest.mark.timeout(1200)
+@pytest.mark.timeout(1800)
 def test_a_loaded_machine_flies_the_same_missions(tmp_path, reference_flight) -> None:
     """The crop field in each form and case 5, flown all at once beside three processes that
     keep both cores busy: each gives the trajectory its reference flight gave (flown
@@ -181,9 +182,11 @@ def _spawn_file(tmp: Path) -> str:
 
 def test_free_running_simulator_that_stalls_slows_the_coordinator_instead_of_losing_it(
         tmp_path) -> None:
-    """Without lockstep (``--connect`` to a free-running ``sim-bridge --speed 8``) the
+    """Without lockstep (``--connect`` to a free-running ``sim-bridge --speed 4``) the
     coordinator follows the vehicles' own time: a simulator frozen for 2 s of wall time
-    (SIGSTOP; 16 s of mission time at 8x, five link timeouts) loses no vehicle."""
+    (SIGSTOP; 8 s of mission time at 4x, more than twice the 3 s link timeout) loses no
+    vehicle. (4x, not more: a free-running simulator cannot wait for a coordinator that the
+    machine starves, and at K x a 1 s offboard-loss timeout is 1/K s of wall time.)"""
     import signal
     import time
 
@@ -192,11 +195,11 @@ def test_free_running_simulator_that_stalls_slows_the_coordinator_instead_of_los
     FREEZE_WALL_S = 2.0
     mission = write_mission(tmp_path, BARRIER3.format(duration=40))
     ports = free_port_bases(3)
-    sim = sim_bridge_child(3, 8.0, ports)
+    sim = sim_bridge_child(3, 4.0, ports)
     fly = None
     try:
         urls = [f"udpin://127.0.0.1:{ports[1] + i}" for i in range(3)]
-        fly = fly_child(fly_args(mission, tmp_path / "out", connect=urls, speed=8.0,
+        fly = fly_child(fly_args(mission, tmp_path / "out", connect=urls, speed=4.0,
                                  quiet=False))
         wait_for_line(fly, lambda s: "phase run" in s, timeout_s=120)
         sim.send_signal(signal.SIGSTOP)
