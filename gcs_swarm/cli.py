@@ -69,6 +69,11 @@ def build_parser() -> argparse.ArgumentParser:
                           "(default 14580,14540 like PX4 SITL)")
     fly.add_argument("--connect-timeout", dest="connect_timeout_s", type=_positive_float,
                      default=None, metavar="S", help="mission seconds to wait for the vehicles")
+    fly.add_argument("--stop-timeout", dest="stop_timeout_s", type=_positive_float,
+                     default=None, metavar="S",
+                     help="wall seconds to wait for the end action after Ctrl-C, SIGTERM or "
+                          "SIGHUP (default: the end action's timeout at --speed, + 5 s); a "
+                          "second Ctrl-C skips the wait")
     return parser
 
 

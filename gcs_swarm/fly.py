@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import dataclasses
 import gc
-import signal
+import logging
 import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
@@ -24,13 +25,16 @@ from typing import Any
 import numpy as np
 
 from gcs_swarm.app import prepare_kernels
-from gcs_swarm.coordinator.phases import PhaseConfig
+from gcs_swarm.coordinator.phases import Phase, PhaseConfig
 from gcs_swarm.coordinator.session import GCS_COMPONENT_ID, GCS_SYSTEM_ID, CoordinatorSession
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED, MissionError
 from gcs_swarm.mavlink import Frame, Link, LinkError, Packer, SigningKey, TlogWriter, make_link
 from gcs_swarm.mavlink.dialect import mavlink2
 from gcs_swarm.mission.domain import Mission
 from gcs_swarm.mission.loader import load_mission
+from gcs_swarm.output.run_log import RunLog
+from gcs_swarm.stopping import POLL_S as STOP_POLL_S
+from gcs_swarm.stopping import StopReport, StopSignals, begin_stop, stop_wait_s, supervise
 from gcs_swarm.vehicles.proxy import CONSUMED_MESSAGE_IDS, HEARTBEAT
 from gcs_swarm.vehicles.simulator import (
     PX4_DEFAULT_ORIGIN,
@@ -61,6 +65,7 @@ REQUEST_ONCE_IDS = (49, 242)
 MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE = 511, 512
 NAN = float("nan")
 VIEW_PERIOD_S = 0.25  # wall seconds between terminal view refreshes
+fly_log = logging.getLogger("gcs_swarm.fly")
 
 
 @dataclass
@@ -346,8 +351,15 @@ def run_fly(args: argparse.Namespace) -> int:
     """`gcs-swarm fly MISSION [--out DIR] [--connect URL ...] [--speed K] [--signing-key HEX]
     [--quiet]`; returns DESIGN.md's exit code.
 
+    SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the run safely (`gcs_swarm.stopping`): the end
+    action on every airborne vehicle, a wait for it bounded in wall time (a second signal
+    skips it), every output written, the built-in simulator stopped last, exit status 1 and
+    a sentence saying what happened. ``fly.log`` in the output directory logs the run.
+
     Optional attributes (tests, scripts): ``sim_ports`` (see `plan_fly`),
-    ``connect_timeout_s`` (mission seconds to wait for the vehicles, default 30).
+    ``connect_timeout_s`` (mission seconds to wait for the vehicles, default 30),
+    ``stop_timeout_s`` (wall seconds to wait for the end action after a stop signal, default
+    `stop_wait_s`).
     """
     from rich.console import Console
     from rich.markup import escape
@@ -371,6 +383,8 @@ def run_fly(args: argparse.Namespace) -> int:
         plan.out.mkdir(parents=True, exist_ok=True)
         config = PhaseConfig(connect_timeout_s=float(
             getattr(args, "connect_timeout_s", None) or PhaseConfig.connect_timeout_s))
+        stop_timeout_s = float(getattr(args, "stop_timeout_s", None)
+                               or stop_wait_s(config.end_timeout_s, plan.speed))
         n = plan.mission.vehicles.count
         session = CoordinatorSession(
             plan.mission, config=config,
@@ -386,49 +400,127 @@ def run_fly(args: argparse.Namespace) -> int:
         view.say(f"starting the built-in simulator: {n} vehicles at {plan.speed:g}x, origin "
                  f"({plan.simulator.origin.lat_deg:.6f}, {plan.simulator.origin.lon_deg:.6f}, "
                  f"{plan.simulator.origin.alt_m:g} m)")
-
+    stops = StopSignals()
     wall0 = time.monotonic()
+    with RunLog(plan.out / "fly.log") as run_log:
+        run_log_info(f"fly {plan.mission.name}: {n} vehicles, speed {plan.speed:g}, links "
+                     f"{plan.urls}, outputs in {plan.out}")
 
-    async def main() -> int:
-        stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, stop.set)
-        # everything loaded so far (numpy, scipy, pymavlink, the mission) lives for the whole
-        # run: out of the collector's reach, a full collection cannot pause the control loop
-        # for tens of ms (at --speed 5, 0.2 s of wall time is PX4's 1 s offboard timeout)
-        gc.collect()
-        gc.freeze()
-        clock.start()  # before any frame can arrive (frames are stamped with the clock)
-        await app.open()  # bind before the vehicles start talking
-        sim = BuiltinSimulator(plan.simulator, plan.out) if plan.simulator else None
+        def poll() -> None:  # every supervise poll: the log file follows the run
+            ph = session.phases
+            run_log.events(ph.events)
+            if ph.phase is Phase.RUN:
+                run_log.progress(ph.task_time_s(clock.now_s()), f"phase run, "
+                                 f"{len(ph.partition_ids())} vehicles in the partition")
+
+        async def start_simulator(sim: BuiltinSimulator) -> bool:
+            """Start it; False if a stop signal came first (it is then stopped)."""
+            start = asyncio.ensure_future(sim.start())
+            while not start.done():
+                await asyncio.wait({start}, timeout=STOP_POLL_S)
+                if stops.received and not start.done():
+                    start.cancel()
+                    with contextlib.suppress(asyncio.CancelledError):
+                        await start
+                    return False
+            start.result()  # SimulatorError: it could not start
+            run_log_info(f"built-in simulator running: pid {sim.pid} (its own session), "
+                         f"log {sim.log_path}")
+            return True
+
+        async def main() -> tuple[int, StopReport | None]:
+            stop = asyncio.Event()  # the app's own stop input (unused: `supervise` stops)
+            # everything loaded so far (numpy, scipy, pymavlink, the mission) lives for the
+            # whole run: out of the collector's reach, a full collection cannot pause the
+            # control loop for tens of ms (at --speed 5, 0.2 s of wall time is PX4's 1 s
+            # offboard timeout)
+            gc.collect()
+            gc.freeze()
+            clock.start()  # before any frame can arrive (frames are stamped with the clock)
+            await app.open()  # bind before the vehicles start talking
+            sim = BuiltinSimulator(plan.simulator, plan.out) if plan.simulator else None
+            sim_exit: asyncio.Future[int] | None = None
+            try:
+                if sim is not None:
+                    try:
+                        started = await start_simulator(sim)
+                    except BaseException:
+                        await app.close()
+                        raise
+                    if not started:
+                        await app.close()
+                        return EXIT_NOT_COMPLETED, begin_stop(
+                            session, clock.now_s(), stops.received[0], stop_timeout_s)
+                    sim_exit = asyncio.ensure_future(sim.wait_exit())
+                with view:
+                    run = asyncio.ensure_future(app.run(stop, view.refresh))
+                    report = await supervise(run, session, clock.now_s, stops,
+                                             timeout_s=stop_timeout_s, sim_exit=sim_exit,
+                                             on_poll=poll)
+                    code = EXIT_NOT_COMPLETED if run.cancelled() else run.result()
+                    return (EXIT_NOT_COMPLETED if report is not None else code), report
+            finally:
+                if sim is not None:  # last: the vehicles are down (or the wait ran out)
+                    status = await sim.stop()
+                    run_log_info(f"built-in simulator stopped (pid {sim.pid}, status {status})")
+                if sim_exit is not None and not sim_exit.done():
+                    sim_exit.cancel()
+
+        report: StopReport | None = None
+        error: str | None = None
+        stops.install()
         try:
-            if sim is not None:
-                try:
-                    await sim.start()
-                except BaseException:
-                    await app.close()
-                    raise
-            with view:
-                return await app.run(stop, view.refresh)
+            try:
+                code, report = asyncio.run(main())
+            except LinkError as exc:
+                return fail(str(exc), EXIT_BAD_INPUT)
+            except SimulatorError as exc:
+                code, error = EXIT_NOT_COMPLETED, str(exc)
+            except Exception as exc:  # a bug of the app: still write what the run produced
+                fly_log.error("fly stopped by an internal error", exc_info=exc)
+                code = EXIT_NOT_COMPLETED
+                error = (f"internal error ({type(exc).__name__}: {exc}); the traceback is in "
+                         f"{plan.out / 'fly.log'}")
+            finally:
+                tlog.close()
+                session.close()
+            extra: dict[str, Any] = {"speed": plan.speed, "simulator": plan.simulator is not None,
+                                     "wall_time_s": round(time.monotonic() - wall0, 3)}
+            if report is not None:
+                session.phases.note(report.message, "warning")
+                extra["stop"] = report.as_dict()
+            elif error is not None:
+                session.phases.note(error, "error")
+            summary = write_outputs_safely(plan.out, session, extra)
+            run_log.events(session.phases.events)
+            view.final(summary, plan.out)
+            if stops.received and report is None:  # a signal while the outputs were written
+                fly_log.warning("signals %s while writing the outputs: ignored",
+                                [s.name for s in stops.received])
         finally:
-            if sim is not None:
-                await sim.stop()
+            stops.restore()
+        if report is not None:
+            err.print(f"[yellow]{escape(report.message)}[/yellow]")
+            return EXIT_NOT_COMPLETED
+        if code != 0:  # the reason, even with --quiet
+            errors = [e.text for e in session.phases.events if e.level == "error"]
+            fail(errors[-1] if errors else "mission not completed", code)
+            if session.faults:
+                err.print(f"details in {plan.out / 'fly.log'}")
+        return code
 
+
+def run_log_info(text: str) -> None:
+    """One line in fly.log (`gcs_swarm.output.run_log`)."""
+    fly_log.info("%s", text)
+
+
+def write_outputs_safely(out: Path, session: CoordinatorSession,
+                         extra: dict[str, Any]) -> dict[str, Any]:
+    """`write_fly_outputs`; if the plots fail, logged, and summary.json and trajectory.csv
+    are written without them (the outputs of a run are never lost to a plotting bug)."""
     try:
-        code = asyncio.run(main())
-    except LinkError as exc:
-        return fail(str(exc), EXIT_BAD_INPUT)
-    except SimulatorError as exc:
-        return fail(str(exc), EXIT_NOT_COMPLETED)
-    finally:
-        tlog.close()
-        session.close()
-    extra = {"speed": plan.speed, "simulator": plan.simulator is not None,
-             "wall_time_s": round(time.monotonic() - wall0, 3)}
-    summary = write_fly_outputs(plan.out, session, extra=extra)
-    view.final(summary, plan.out)
-    if code != 0:  # the reason, even with --quiet
-        errors = [e.text for e in session.phases.events if e.level == "error"]
-        fail(errors[-1] if errors else "mission not completed", code)
-    return code
+        return write_fly_outputs(out, session, extra=extra)
+    except Exception as exc:
+        fly_log.error("writing the plots failed; summary and trajectory only", exc_info=exc)
+        return write_fly_outputs(out, session, extra=extra, plots=False)

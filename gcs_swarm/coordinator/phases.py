@@ -113,6 +113,9 @@ class VehiclePlan:
     mode_tries: int = 0
     end_cmd: Command | None = None
     entered_setpoint_mode: bool = False
+    #: the control could not command it (e.g. a non-finite setpoint): landed, never
+    #: re-integrated
+    faulted: bool = False
     #: the last health verdict (`MissionPhases._unfit`) and the vehicle's status_seq it read
     health: str | None = None
     health_seq: int = -1
@@ -179,7 +182,8 @@ class MissionPhases:
                     if p.end_cmd is None or not p.end_cmd.done]
         ids = self.active_ids()
         for plan in self.plans.values():
-            if plan.active or plan.dropped is None or plan.dropped.startswith("pilot"):
+            if (plan.active or plan.faulted or plan.dropped is None
+                    or plan.dropped.startswith("pilot")):
                 continue
             v = self.fleet.vehicles[plan.sys_id]
             if v.armed and v.connected and v.landed_state != LANDED_ON_GROUND:
@@ -229,13 +233,37 @@ class MissionPhases:
         handler(now_s)
 
     def stop(self, now_s: float, reason: str) -> None:
-        """Operator stop (Ctrl-C, SIGTERM): run the end action now, then ABORTED."""
+        """Operator stop (Ctrl-C, SIGTERM): run the end action now, then ABORTED. Commands
+        still pending (arm, take-off, mode) are cancelled first, so none is retried after
+        the end action; a vehicle whose arming may still be under way is disarmed."""
         if self.finished or self._aborting:
             return
         self._log(now_s, "warning", f"stopping: {reason}")
         self._aborting = True
         self.exit_code = EXIT_NOT_COMPLETED
+        self.fleet.commands.cancel_all(now_s)
         self._enter(now_s, Phase.END)
+
+    def fault(self, now_s: float, sys_id: int, reason: str) -> None:
+        """The control cannot command vehicle ``sys_id`` (e.g. its setpoint was not finite):
+        drop it for good and land it; the others fly on."""
+        plan = self.plans.get(sys_id)
+        if plan is None or plan.faulted:
+            return
+        plan.faulted = True
+        if sys_id not in self.lost_ids:
+            self.lost_ids.append(sys_id)
+        if plan.active:
+            self._drop(now_s, plan, f"control fault: {reason}", land=True)
+        elif self.fleet.vehicles[sys_id].armed:
+            v = self.fleet.vehicles[sys_id]
+            self.fleet.command(sys_id, v.strategy.land(), "land", now_s)
+
+    def fail(self, now_s: float, reason: str) -> None:
+        """A fault outside the machine's control (the caller has sent every vehicle its end
+        command): log it and stop at once, ABORTED with exit status 1."""
+        if not self.finished:
+            self._abort(now_s, reason, EXIT_NOT_COMPLETED)
 
     # ---- phases ------------------------------------------------------------------------
 
@@ -494,9 +522,13 @@ class MissionPhases:
             if v.is_lost(now_s, self.config.link_timeout_s):
                 continue
             if plan.end_cmd is None:
-                if not v.armed:
+                arming = (self._aborting and plan.arm_cmd is not None
+                          and plan.takeoff_cmd is None and not v.in_air)
+                if not v.armed and not arming:
                     continue
-                if not v.in_air and v.landed_state == LANDED_ON_GROUND:
+                # on the ground, or stopped while arming (it may have armed since its
+                # last heartbeat): disarm
+                if not v.armed or (not v.in_air and v.landed_state == LANDED_ON_GROUND):
                     spec, label = v.strategy.arm(False), "disarm"
                 elif action == "land":
                     spec, label = v.strategy.land(), "land"
@@ -538,7 +570,8 @@ class MissionPhases:
                 self._drop(now_s, plan, reason)
                 if plan.sys_id not in self.lost_ids:
                     self.lost_ids.append(plan.sys_id)
-            elif not plan.active and reason is None and plan.entered_setpoint_mode:
+            elif (not plan.active and reason is None and plan.entered_setpoint_mode
+                  and not plan.faulted):
                 plan.active = True
                 plan.dropped = None
                 self._log(now_s, "info", f"vehicle {plan.sys_id} is back: re-integrated")

@@ -4,12 +4,19 @@
 rate returns every (target system id, message) to send: command (re)tries, parameter reads,
 and one setpoint per streamed vehicle. The asyncio app (`gcs_swarm.fly`) only moves bytes
 and owns the clock.
+
+Faults are contained here: a setpoint that is not finite is never sent (the vehicle gets a
+hold in place and is landed, the others fly on), and an exception in a tick (a bug) is logged
+once with its traceback on the ``gcs_swarm`` logger (`fly` writes it to ``fly.log``), shown
+once as an error event, and stops the mission with its end action.
 """
 
 from __future__ import annotations
 
+import logging
 import operator
 import struct
+import traceback
 from collections.abc import Hashable, Iterator, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
@@ -42,6 +49,7 @@ FAILURE_UNIT_MOTOR, FAILURE_UNIT_MAVLINK_SIGNAL, FAILURE_TYPE_OFF = 101, 105, 1
 MAV_PARAM_TYPE_INT32 = 6
 #: SYS_FAILURE_EN is set this long (task s) before a scheduled failure
 FAILURE_ARM_LEAD_S = 2.0
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -153,6 +161,8 @@ class CoordinatorSession:
         self._partition_s: float | None = None
         self._partition_ids: tuple[int, ...] = ()
         self._stack: tuple[list[int], list[VehicleFrame], FloatArray, FloatArray] | None = None
+        #: contained exceptions of the tick: (type, file, line) -> times seen
+        self.faults: dict[tuple[str, str, int], int] = {}
 
     @property
     def tick_rate_hz(self) -> float:
@@ -167,21 +177,69 @@ class CoordinatorSession:
         self.fleet.handle(msg, now_s, source)
 
     def tick(self, now_s: float) -> list[Outgoing]:
-        """Advance phases, compute the control, and return everything to send now."""
+        """Advance phases, compute the control, and return everything to send now. Never
+        raises for a fault of its own (module docstring)."""
         phases = self.phases
-        phases.step(now_s)
-        if self._failures and phases.phase is Phase.RUN:
-            self._inject_failures(phases.task_time_s(now_s))
-        stream = phases.stream_ids()
-        if stream:
-            self._stream(now_s, stream)
-        for level, text in self.loop.take_notes():  # survey re-plans
-            phases.note(text, level)
+        try:
+            phases.step(now_s)
+        except Exception as exc:  # a bug in the phase machine: land everyone, stop
+            if self._note_fault(now_s, "the phase machine", exc):
+                self._emergency_end(now_s)
+                phases.fail(now_s, f"phase machine fault ({type(exc).__name__}); every "
+                            "vehicle sent its end command")
+            return self.fleet.take_outbox()
+        try:
+            if self._failures and phases.phase is Phase.RUN:
+                self._inject_failures(phases.task_time_s(now_s))
+            stream = phases.stream_ids()
+            if stream:
+                self._stream(now_s, stream)
+            for level, text in self.loop.take_notes():  # survey re-plans
+                phases.note(text, level)
+        except Exception as exc:  # a bug in the control: the end action for every vehicle
+            if self._note_fault(now_s, "the control tick", exc):
+                self.stop(now_s, f"control fault ({type(exc).__name__})")
         self.stats.ticks += 1
         return self.fleet.take_outbox()
 
+    def _note_fault(self, now_s: float, where: str, exc: Exception) -> bool:
+        """Count an exception caught in a tick; the first of its kind (type and raising
+        line) is logged with its traceback and shown as one error event. True if first."""
+        frame = traceback.extract_tb(exc.__traceback__)[-1]
+        key = (type(exc).__name__, frame.filename, frame.lineno or 0)
+        seen = self.faults.get(key, 0)
+        self.faults[key] = seen + 1
+        if seen:
+            return False
+        task_s = self.phases.task_time_s(now_s)
+        log.error("fault in %s at mission time %.2f s (task %.2f s, phase %s): %s",
+                  where, now_s, task_s, self.phases.phase.value, exc, exc_info=exc)
+        self.phases.note(f"fault in {where} at task {task_s:.1f} s: {type(exc).__name__}: "
+                         f"{exc} (traceback in the log)", "error")
+        return True
+
+    def _emergency_end(self, now_s: float) -> None:
+        """The end command for every armed vehicle of the mission, straight through the fleet
+        (the phase machine failed): land (rtl if that is the end action), or disarm on the
+        ground."""
+        fleet = self.fleet
+        for sid in self.phases.plans:
+            v = fleet.vehicles[sid]
+            if not v.armed:
+                continue
+            if not v.in_air:
+                fleet.command(sid, v.strategy.arm(False), "disarm", now_s)
+            elif self.mission.end_action == "rtl":
+                fleet.command(sid, v.strategy.return_to_launch(), "rtl", now_s)
+            else:
+                fleet.command(sid, v.strategy.land(), "land", now_s)
+
     def close(self) -> None:
-        """Release what the control loop holds (a survey's re-planning worker)."""
+        """Release what the control loop holds (a survey's re-planning worker); log how often
+        each contained fault repeated."""
+        for (name, filename, line), count in self.faults.items():
+            if count > 1:
+                log.error("fault %s at %s:%d happened %d times", name, filename, line, count)
         self.loop.close()
 
     def stop(self, now_s: float, reason: str) -> None:
@@ -252,9 +310,9 @@ class CoordinatorSession:
                     np.array([_ZERO3 if u is None else u for u in vel]).reshape(-1, 3))
         boot_ms = int(now_s * 1000.0)
         if self.tracker is not None:
-            stream = self._stream_attitude(t_task, stream, boot_ms)
+            stream = self._stream_attitude(now_s, t_task, stream, boot_ms)
             cmd = None  # the attitude form's partition members got attitude setpoints
-        self._send_trajectory_setpoints(stream, cmd, boot_ms)
+        self._send_trajectory_setpoints(now_s, stream, cmd, boot_ms)
 
     def _note_separation(self, pos_m: FloatArray) -> None:
         """Fold this tick's smallest pairwise distance into ``stats.min_separation_m``: once
@@ -271,8 +329,8 @@ class CoordinatorSession:
         d, _ = tree.query(pos_m, k=2)
         stats.min_separation_m = float(d[:, 1].min())
 
-    def _send_trajectory_setpoints(self, stream: list[int], cmd: TickCommand | None,
-                                   boot_ms: int) -> None:
+    def _send_trajectory_setpoints(self, now_s: float, stream: list[int],
+                                   cmd: TickCommand | None, boot_ms: int) -> None:
         """Velocity / position(+velocity) setpoints for ``stream``: ``cmd``'s row for its
         vehicles, a hold-in-place for the others (outside the partition, or every vehicle
         when ``cmd`` is None); all frames converted in one batch."""
@@ -321,8 +379,50 @@ class CoordinatorSession:
         pos_ned = None
         if tgt is not None and not np.isnan(tgt[:, 0]).all():
             pos_ned = np.einsum("nj,nji->ni", tgt - origin, rot)
+        bad = ~np.isfinite(vel_ned).all(axis=1)
+        if pos_ned is not None:  # a row is all finite (a target) or all NaN (velocity only)
+            bad |= ~(np.isfinite(pos_ned).all(axis=1) | np.isnan(pos_ned).all(axis=1))
+        if bad.any():
+            pos_ned = self._hold_nonfinite(now_s, ids, bad, vel_ned, pos_ned, rot, origin)
         self.fleet.send_many(ids, encode_ned_batch(ids, 1, boot_ms, vel_ned, pos_ned))
         self.stats.setpoints += len(ids)
+
+    def _hold_nonfinite(self, now_s: float, ids: list[int], bad: NDArray[np.bool_],
+                        vel_ned: FloatArray, pos_ned: FloatArray | None, rot: FloatArray,
+                        origin: FloatArray) -> FloatArray:
+        """Rows ``bad`` of a setpoint batch are not finite: each becomes a hold where its
+        vehicle is (``vel_ned`` zeroed in place; returns the position rows, NaN = velocity
+        only, which a non-finite hold position leaves as a zero velocity), and the vehicle
+        is landed (`_fault_vehicle`)."""
+        if pos_ned is None:
+            pos_ned = np.full_like(vel_ned, np.nan)
+        for k in np.flatnonzero(bad):
+            sid = ids[k]
+            what = (f"velocity {vel_ned[k].tolist()} m/s, position {pos_ned[k].tolist()} m "
+                    "(NED)")
+            vel_ned[k] = 0.0
+            hold = self._hold_m.get(sid)
+            if hold is None:
+                hold = self.fleet.vehicles[sid].pos_enu_m
+            pos_ned[k] = np.nan
+            if hold is not None and np.isfinite(hold).all():
+                pos_ned[k] = (hold - origin[k]) @ rot[k]
+                self._hold_m[sid] = hold
+            self._fault_vehicle(now_s, sid, f"non-finite setpoint ({what})")
+        return pos_ned
+
+    def _fault_vehicle(self, now_s: float, sys_id: int, what: str) -> None:
+        """The control produced something for ``sys_id`` that must not be sent: logged once,
+        and the phase machine drops and lands it (`MissionPhases.fault`)."""
+        plan = self.phases.plans.get(sys_id)
+        if plan is not None and plan.faulted:
+            return
+        task_s = self.phases.task_time_s(now_s)
+        log.error("vehicle %d: %s at task %.2f s (phase %s); not sent: holding it and landing "
+                  "it", sys_id, what, task_s, self.phases.phase.value)
+        self.phases.note(f"vehicle {sys_id}: control fault at task {task_s:.1f} s ("
+                         f"{what.split(' (')[0]}); holding and landing it", "error")
+        self.phases.fault(now_s, sys_id, what.split(" (")[0])
 
     def _frame_stack(self, ids: list[int], frames: list[VehicleFrame]
                      ) -> tuple[FloatArray, FloatArray]:
@@ -347,9 +447,11 @@ class CoordinatorSession:
         self._partition_s, self._partition_ids = now_s, ids
         return True
 
-    def _stream_attitude(self, t_task_s: float, stream: list[int], boot_ms: int) -> list[int]:
+    def _stream_attitude(self, now_s: float, t_task_s: float, stream: list[int],
+                         boot_ms: int) -> list[int]:
         """SET_ATTITUDE_TARGET from the tracking law for every streamed vehicle whose position,
-        velocity and attitude are known; returns the others (they get a position hold)."""
+        velocity and attitude are known; returns the others (they get a position hold), and
+        those whose attitude setpoint was not finite (they are landed: `_fault_vehicle`)."""
         assert self.tracker is not None
         fleet, tracker = self.fleet, self.tracker
         ids, pos, vel, rot, rest = [], [], [], [], []
@@ -371,9 +473,20 @@ class CoordinatorSession:
             return rest
         out = tracker.commands(t_task_s, ids, np.array(pos), np.array(vel), np.array(rot),
                                self._hold_m)
+        att = np.array([ac.rot_enu_flu for ac in out]).reshape(-1, 3, 3)
+        thrust = np.array([ac.thrust_norm for ac in out], dtype=float)
+        ok = np.isfinite(att).all(axis=(1, 2)) & np.isfinite(thrust)
+        if not ok.all():
+            for k in np.flatnonzero(~ok):
+                self._fault_vehicle(now_s, ids[k], f"non-finite attitude setpoint (attitude "
+                                    f"{att[k].tolist()}, thrust {thrust[k]})")
+                rest.append(ids[k])
+            ids = [sid for sid, good in zip(ids, ok.tolist(), strict=True) if good]
+            att, thrust = att[ok], thrust[ok]
+            if not ids:
+                return rest
         frames = [fleet.vehicles[sid].frame for sid in ids]
-        sps = attitude_setpoints(frames, np.array([ac.rot_enu_flu for ac in out]),  # type: ignore[arg-type]
-                                 np.array([ac.thrust_norm for ac in out]))
+        sps = attitude_setpoints(frames, att, thrust)  # type: ignore[arg-type]
         for sid, sp in zip(ids, sps, strict=True):
             fleet.send(sid, encode_setpoint(sp, sid, 1, boot_ms))
         self.stats.setpoints += len(ids)

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from gcs_swarm.coverage.staged import StagedMotion
+from gcs_swarm.processes import worker_initializer
 
 from .planner import SurveyPlan, replan_remaining
 
@@ -40,8 +41,11 @@ def _warm_up() -> None:
 
 def worker_process() -> ProcessPoolExecutor:
     """One spawned worker process (no fork of a process running asyncio and sockets), already
-    importing the planner so that the first re-plan costs only its computation."""
-    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    importing the planner so that the first re-plan costs only its computation. It ignores the
+    terminal's Ctrl-C and hang-up (`worker_initializer`): the coordinator handles those and
+    shuts it down."""
+    pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=worker_initializer)
     pool.submit(_warm_up)
     return pool
 

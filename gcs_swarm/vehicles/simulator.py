@@ -5,15 +5,17 @@
 line (vehicle count, ``--origin`` = the mission origin, ``--speed K``, port bases), starts it
 with ``sys.executable -m sim_bridge`` (never imported: gcs_swarm must not depend on
 sim_bridge), waits for one ready line per vehicle (bounded), and stops it (SIGTERM, then
-SIGKILL after a timeout) whatever happened. On Linux the child also gets SIGTERM when the
-coordinator dies outright, so no orphaned simulator keeps running.
+SIGKILL after a timeout) whatever happened. The child runs in its own session (process group),
+so a terminal's Ctrl-C (SIGINT to the foreground group) or hang-up does not stop it under the
+coordinator's feet: `fly` stops it itself once the vehicles are down. On Linux the child also
+gets SIGTERM when the coordinator dies outright, so no orphaned simulator keeps running.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import ctypes
+import os
 import signal
 import sys
 from dataclasses import dataclass, field
@@ -24,12 +26,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gcs_swarm.mission.domain import Origin
+from gcs_swarm.processes import die_with_parent
 
 #: PX4 SITL's default world origin (Zurich), also sim-bridge's default: lat, lon deg, alt m AMSL
 PX4_DEFAULT_ORIGIN = Origin(47.397742, 8.545594, 488.0)
 READY_TIMEOUT_S = 20.0
 STOP_TIMEOUT_S = 5.0
-_PR_SET_PDEATHSIG = 1
 
 
 class SimulatorError(RuntimeError):
@@ -98,11 +100,6 @@ def sim_command(spec: SimSpec, spawn_file: Path) -> list[str]:
     return cmd
 
 
-def _die_with_parent() -> None:  # runs in the child between fork and exec
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
 class BuiltinSimulator:
     """One ``sim-bridge`` child process. ``async with`` starts it and always stops it."""
 
@@ -126,10 +123,11 @@ class BuiltinSimulator:
         self.work_dir.mkdir(parents=True, exist_ok=True)
         write_spawn_file(self.work_dir / "spawn.yaml", self.spec.spawn_enu_m)
         self._log = self.log_path.open("w")
-        preexec = _die_with_parent if sys.platform.startswith("linux") else None
+        preexec = die_with_parent if sys.platform.startswith("linux") else None
+        # its own session: signals a terminal sends to fly's process group never reach it
         self.proc = await asyncio.create_subprocess_exec(
             *self.command, stdin=asyncio.subprocess.DEVNULL, stdout=asyncio.subprocess.PIPE,
-            stderr=self._log, preexec_fn=preexec)
+            stderr=self._log, preexec_fn=preexec, start_new_session=True)
         try:
             await asyncio.wait_for(self._read_ready(), timeout_s)
         except TimeoutError:
@@ -179,19 +177,35 @@ class BuiltinSimulator:
         """The process is alive."""
         return self.proc is not None and self.proc.returncode is None
 
+    @property
+    def pid(self) -> int | None:
+        """The child's process id (also its process group and session id), once started."""
+        return None if self.proc is None else self.proc.pid
+
+    async def wait_exit(self) -> int:
+        """Wait until the process exits (however it ends); its exit status."""
+        assert self.proc is not None
+        return await self.proc.wait()
+
+    def _signal_group(self, sig: signal.Signals) -> None:
+        """``sig`` to the child's whole process group (it leads its own session)."""
+        assert self.proc is not None
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(self.proc.pid, sig)
+
     async def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> int | None:
-        """SIGTERM, wait up to ``timeout_s``, then SIGKILL; returns the exit status."""
+        """SIGTERM (and SIGCONT, should it be stopped) to its process group, wait up to
+        ``timeout_s`` wall seconds, then SIGKILL; returns the exit status."""
         proc = self.proc
         if proc is None:
             return None
         if proc.returncode is None:
-            with contextlib.suppress(ProcessLookupError):
-                proc.send_signal(signal.SIGTERM)
+            self._signal_group(signal.SIGTERM)
+            self._signal_group(signal.SIGCONT)  # a stopped process acts on SIGTERM only then
             try:
                 await asyncio.wait_for(proc.wait(), timeout_s)
             except TimeoutError:
-                with contextlib.suppress(ProcessLookupError):
-                    proc.kill()
+                self._signal_group(signal.SIGKILL)
                 await proc.wait()
         if self._drain is not None:
             with contextlib.suppress(asyncio.CancelledError, Exception):
