@@ -132,8 +132,8 @@ class StopReport:
                 "mission_time_s": round(self.mission_s, 3), "task_time_s": round(self.task_s, 3),
                 "phase": self.phase, "wait_skipped": self.skipped, "wait_timed_out": self.timed_out,
                 "wait_wall_s": round(self.wait_wall_s, 3), "simulator_exit": self.simulator_exit,
-                "vehicles": {str(o.sys_id): {"state": o.state, "mode": o.mode.value}
-                             for o in self.vehicles},
+                "vehicles": {str(o.sys_id): {"state": o.state, "mode": o.mode.value,
+                                             "fate": o.fate} for o in self.vehicles},
                 "vehicles_airborne": self.airborne_ids}
 
 

@@ -1,6 +1,7 @@
 """Where a run left its vehicles: each mission vehicle's last known state (landed, on the
 ground, still airborne and in which mode, or out of contact) and one sentence for the operator
-("3 vehicles landed", "1 vehicle landed, 2 still airborne (2: land, landing on its own; ...)").
+("3 vehicles landed", "1 vehicle landed, 2 still airborne (2: land accepted, landing on its
+own; 3: offboard, its offboard-loss failsafe takes over)").
 
 Pure: reads a session's fleet and phase plans at an explicit ``now_s`` (mission s).
 """
@@ -24,15 +25,21 @@ _ON_ITS_OWN = {
     FlightMode.GUIDED: "its GCS-loss failsafe takes over",
     FlightMode.HOLD: "holding",
 }
+#: the same for an end command the vehicle accepted (its heartbeat, 1 Hz, may still show the
+#: mode it had)
+_ACCEPTED = {"land": "land accepted, landing on its own",
+             "rtl": "return accepted, returning on its own", "hold": "hold accepted, holding"}
 
 
 @dataclass(frozen=True)
 class VehicleOutcome:
-    """One vehicle at the end of a run: system id, state and last reported mode."""
+    """One vehicle at the end of a run: system id, state, last reported mode and, for one
+    still airborne, what it does next (``fate``)."""
 
     sys_id: int
     state: State
     mode: FlightMode
+    fate: str = ""
 
     @property
     def airborne(self) -> bool:
@@ -58,7 +65,18 @@ def vehicle_outcomes(session: CoordinatorSession, now_s: float) -> list[VehicleO
             state = "landed"
         else:
             state = "on the ground"
-        out.append(VehicleOutcome(sid, state, v.mode))
+        fate = ""
+        if state == "airborne":
+            end = None if plan is None else plan.end_cmd
+            if end is not None and end.result is not None and end.result.ok:
+                fate = _ACCEPTED.get(end.label, f"{end.label} accepted")
+            else:
+                fate = f"{v.mode.value}" + (f", {_ON_ITS_OWN[v.mode]}" if v.mode in _ON_ITS_OWN
+                                            else "")
+                if end is not None:
+                    answer = "not acknowledged" if end.result is None else end.result_name
+                    fate = f"{end.label} {answer}; {fate}"
+        out.append(VehicleOutcome(sid, state, v.mode, fate))
     return out
 
 
@@ -78,10 +96,7 @@ def describe(outcomes: list[VehicleOutcome]) -> str:
             parts.append(_count(n, state))
     up = [o for o in outcomes if o.state == "airborne"]
     if up:
-        detail = "; ".join(
-            f"{o.sys_id}: {o.mode.value}" + (f", {_ON_ITS_OWN[o.mode]}" if o.mode in _ON_ITS_OWN
-                                             else "")
-            for o in up)
+        detail = "; ".join(f"{o.sys_id}: {o.fate}" for o in up)
         parts.append(_count(len(up), f"still airborne ({detail})"))
     lost = [o.sys_id for o in outcomes if o.state == "no link"]
     if lost:

@@ -152,3 +152,31 @@ def test_worker_process_gives_the_same_plan_as_inline(plan) -> None:
     want = replan_remaining(plan, 50.0, 2)
     assert got.path_m == pytest.approx(want.path_m)
     assert shapely.equals_exact(got.target, want.target, tolerance=1e-9)
+
+
+def test_worker_process_ignores_the_terminals_ctrl_c(capfd, tmp_path) -> None:
+    """A terminal sends SIGINT (and SIGHUP) to the whole foreground process group: a re-plan
+    running in the worker must neither fail of it nor print a KeyboardInterrupt traceback
+    into the live view; the coordinator shuts the worker down itself."""
+    import os
+    import signal
+
+    started = tmp_path / "started"
+    pool = worker_process()
+    try:
+        pid = pool.submit(os.getpid).result(timeout=60)
+        # a stand-in for a long re-plan (exec: a builtin, so the spawned worker can unpickle it)
+        job = pool.submit(exec, "import pathlib, time\n"
+                          f"pathlib.Path({str(started)!r}).touch()\ntime.sleep(1.0)")
+        deadline = time.monotonic() + 60
+        while not started.exists():
+            assert time.monotonic() < deadline, "the job never started"
+            time.sleep(0.01)
+        for sig in (signal.SIGINT, signal.SIGHUP):
+            os.kill(pid, sig)
+        assert job.result(timeout=60) is None  # finished normally, not KeyboardInterrupt
+        assert pool.submit(os.getpid).result(timeout=60) == pid  # the same worker, alive
+    finally:
+        pool.shutdown(wait=True)
+    err = capfd.readouterr().err
+    assert "KeyboardInterrupt" not in err and "Traceback" not in err
