@@ -491,6 +491,7 @@ def run_fly(args: argparse.Namespace) -> int:
                 extra["stop"] = report.as_dict()
             elif error is not None:
                 session.phases.note(error, "error")
+            run_log.events(session.phases.events)  # before the plots, which take seconds
             summary = write_outputs_safely(plan.out, session, extra)
             run_log.events(session.phases.events)
             view.final(summary, plan.out)

@@ -228,6 +228,16 @@ def case_frozen_simulator(tmp: Path) -> FlyRun:
     return _finish(run, 120)
 
 
+def case_simulator_dies(tmp: Path) -> FlyRun:
+    run = start_fly(tmp, "simdies", speed=2.0, duration_s=100)
+    run.sim_pid = _sim_pid(run)
+    wait_until(lambda: "phase run" in run.log() or run.proc.poll() is not None, 200,
+               "phase run")
+    os.kill(run.sim_pid, signal.SIGKILL)
+    run.notes["killed_wall"] = time.monotonic()
+    return _finish(run, 120)
+
+
 NAN_PRELUDE = f"""
 import dataclasses
 import numpy as np
@@ -259,6 +269,7 @@ CASES: dict[str, Callable[[Path], FlyRun]] = {
     "second": case_second_sigint,
     "frozen": case_frozen_simulator,
     "nan": case_nan_command,
+    "simdies": case_simulator_dies,
 }
 
 
@@ -438,4 +449,22 @@ def test_nan_command_for_one_vehicle_lands_it_and_the_others_finish(
     last_t = {sid: data[data[:, 1] == sid, 0].max() for sid in (1, 2, 3)}
     assert last_t[2] <= INJECT_NAN_AT_TASK_S + 0.5
     assert last_t[1] >= 19.5 and last_t[3] >= 19.5
+    assert_nothing_left_behind(run)
+
+
+def test_simulator_that_dies_ends_the_run_at_once_with_outputs(
+        runs: dict[str, Future[FlyRun]]) -> None:
+    """The built-in simulator killed mid-run: its clock stops with it, so nothing would ever
+    time out in mission time; fly notices the process exit and ends without waiting."""
+    run = runs["simdies"].result(timeout=600)
+    assert run.code == 1, run.stderr
+    stop = run.summary()["stop"]
+    assert stop["simulator_exit"] == -signal.SIGKILL and stop["signals"] == []
+    assert re.fullmatch(r"the built-in simulator exited unexpectedly \(status -9\) at task "
+                        r"\d+ s; its vehicles are gone", stop["message"]), stop["message"]
+    assert stop["message"] in run.stderr and "Traceback" not in run.stderr
+    # one supervisor poll and a tick, then the outputs: no end-action wait
+    assert stop["wait_wall_s"] < 1.5
+    assert run.exit_wall - run.notes["killed_wall"] <= EXIT_AFTER_SIGNAL_S
+    assert (run.out / "trajectory.csv").exists() and (run.out / "trajectories_3d.png").exists()
     assert_nothing_left_behind(run)
