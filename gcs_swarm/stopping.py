@@ -2,9 +2,11 @@
 
 The first signal stops the task: the session runs the mission's end action (land or return)
 on every airborne vehicle, and `supervise` waits for it, bounded in WALL seconds (a mission
-clock that follows a frozen simulator must never make it hang). A second signal skips the
-wait once the end commands have gone out. Whatever ends the wait, the caller then writes
-every output and exits 1 with `StopReport.message`.
+clock that follows a frozen simulator must never make it hang). A Ctrl-C (SIGINT) after the
+first signal skips the wait once the end commands have gone out; a repeated SIGTERM or SIGHUP
+does not (a closed terminal sends SIGHUP twice: the kernel's, then the shell's to its jobs).
+Whatever ends the wait, the caller then writes every output and exits 1 with
+`StopReport.message`.
 
 `StopSignals` only records signals (a Python handler that appends to a list); `supervise`
 polls it from the event loop, so there is one path for a signal whatever the phase.
@@ -35,7 +37,7 @@ SENDER = {signal.SIGINT: "the operator (SIGINT)", signal.SIGTERM: "SIGTERM",
 POLL_S = 0.1  # wall seconds between two looks at the signals and the simulator
 #: wall seconds added to the end action's own timeout (mission s / K): command round trips
 STOP_SLACK_S = 5.0
-#: after a second signal, wall seconds to wait for one more control tick (the one that sends
+#: after a second Ctrl-C, wall seconds to wait for one more control tick (the one that sends
 #: the end commands when both signals came within a tick)
 SKIP_TICK_WAIT_S = 1.0
 
@@ -56,8 +58,11 @@ class StopSignals:
     def __init__(self) -> None:
         self.received: list[signal.Signals] = []
         self._saved: dict[signal.Signals, Any] = {}
+        self._tty_fds: list[int] = []
 
     def install(self) -> StopSignals:
+        # which of stdout/stderr are the terminal: once it hangs up, isatty() says no (EIO)
+        self._tty_fds = [fd for fd in (1, 2) if os.isatty(fd)]
         for sig in STOP_SIGNALS:
             self._saved[sig] = signal.signal(sig, self._handler)
         return self
@@ -70,17 +75,18 @@ class StopSignals:
     def _handler(self, signum: int, frame: FrameType | None) -> None:
         sig = signal.Signals(signum)
         self.received.append(sig)
-        if sig is signal.SIGHUP:
-            _detach_terminal()
+        if sig is signal.SIGHUP and self._tty_fds:
+            _detach_terminal(self._tty_fds)
+            self._tty_fds = []
 
 
-def _detach_terminal() -> None:
+def _detach_terminal(fds: list[int]) -> None:
+    """Point ``fds`` (the terminal's) at /dev/null."""
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        for fd in (1, 2):
+        for fd in fds:
             with contextlib.suppress(OSError):
-                if os.isatty(fd):
-                    os.dup2(devnull, fd)
+                os.dup2(devnull, fd)
     finally:
         os.close(devnull)
 
@@ -88,7 +94,7 @@ def _detach_terminal() -> None:
 @dataclass
 class StopReport:
     """How a stopped run ended: the signals, when (mission and task s, phase), whether the
-    wait for the end action was skipped (second signal) or ran out (``timeout_s``, wall),
+    wait for the end action was skipped (a later Ctrl-C) or ran out (``timeout_s``, wall),
     the simulator's exit status if it died, and every vehicle's final state."""
 
     signals: list[str] = field(default_factory=list)
@@ -119,7 +125,8 @@ class StopReport:
                     f"{self.simulator_exit}) {when}; its vehicles are gone")
         text = f"stopped by {self.sender} {when}"
         if self.skipped:
-            text += (f"; a second {self.signals[1]} skipped the wait for the end action")
+            again = "a second SIGINT" if self.signals[0] == "SIGINT" else "a SIGINT (Ctrl-C)"
+            text += f"; {again} skipped the wait for the end action"
         elif self.timed_out:
             text += f"; the end action did not finish within {self.timeout_s:.0f} s"
         elif self.simulator_exit is not None:
@@ -167,11 +174,15 @@ async def supervise(run: asyncio.Task[int], session: CoordinatorSession,
                 report = begin_stop(session, now_s(), stops.received[0], timeout_s)
                 stop_wall, deadline = wall, wall + timeout_s
             report.signals = names
-            if len(names) >= 2 and skip_from_tick is None:
+            later = stops.received[max(handled, 1):]
+            if signal.SIGINT in later and skip_from_tick is None:
                 report.skipped = True
                 skip_from_tick = session.stats.ticks
                 skip_deadline = wall + SKIP_TICK_WAIT_S
-                log.warning("second %s: not waiting for the end action", names[1])
+                log.warning("SIGINT again: not waiting for the end action")
+            elif later:
+                log.warning("%s again: still waiting for the end action (Ctrl-C not to wait)",
+                            "/".join(s.name for s in later))
             handled = len(names)
         if sim_exit is not None and sim_exit.done() and skip_from_tick is None and not run.done():
             code = sim_exit.result()

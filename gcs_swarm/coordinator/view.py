@@ -3,10 +3,19 @@ armed, battery, link age, distance to its centroid, warnings) and the mission lo
 
 On a terminal it is a `rich.live.Live` display refreshed by the app; otherwise (pipes, CI
 logs) each new mission event is printed as one line. A quiet console prints nothing.
+
+The terminal never holds up the control loop: a terminal that stops reading (Ctrl-S, a hung
+terminal, ``fly ... | less``) blocks writes to it, and a blocked control loop is every vehicle
+in its offboard-loss failsafe. So the app's thread only renders (``refresh``); the writes
+happen on other threads (rich's refresh thread for the live display, a line writer otherwise,
+whose bounded queue drops lines rather than wait), and leaving the view waits for them at most
+EXIT_WAIT_S.
 """
 
 from __future__ import annotations
 
+import queue
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,6 +32,8 @@ from .phases import Phase
 from .session import CoordinatorSession
 
 LOG_LINES = 6
+LINE_QUEUE = 1000  # event lines waiting for the terminal before new ones are dropped
+EXIT_WAIT_S = 2.0  # wall seconds leaving the view waits for a terminal that does not read
 
 
 class FlyView:
@@ -36,38 +47,75 @@ class FlyView:
         self._live: Live | None = None
         self._use_live = live and console.is_terminal and not console.quiet
         self._printed = 0
+        self._frame: RenderableType = Text("")  # the latest render, drawn by rich's thread
+        self._lines: queue.Queue[Text | None] = queue.Queue(maxsize=LINE_QUEUE)
+        self._dropped = 0
+        self._writer: threading.Thread | None = None
 
     def __enter__(self) -> FlyView:
+        self._writer = threading.Thread(target=self._write_lines, name="fly-view-lines",
+                                        daemon=True)
+        self._writer.start()
         if self._use_live:
-            self._live = Live(self.render(), console=self.console, refresh_per_second=4,
-                              transient=False)
-            self._live.__enter__()
+            self._frame = self.render()
+            self._live = Live(console=self.console, refresh_per_second=4, transient=False,
+                              get_renderable=lambda: self._frame)
+            self._live.start(refresh=True)
         return self
 
     def __exit__(self, *exc: object) -> None:
         if self._live is not None:
-            self._live.update(self.render())
-            self._live.__exit__(None, None, None)
+            self._frame = self.render()
+            _bounded(self._live.stop)
             self._live = None
-        self._print_new_events()
+        self._queue_new_events()
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            try:
+                self._lines.put(None, timeout=EXIT_WAIT_S)
+            except queue.Full:
+                return  # the terminal does not read: leave the lines to the daemon thread
+            writer.join(EXIT_WAIT_S)
 
     def say(self, text: str) -> None:
         """One line outside the live display."""
         self.console.print(escape(text), highlight=False)
 
     def refresh(self) -> None:
-        """Redraw (terminal) or print the new events (plain output)."""
+        """Redraw (terminal) or print the new events (plain output); never waits for the
+        terminal (module docstring)."""
         if self._live is not None:
-            self._live.update(self.render())
+            self._frame = self.render()
         else:
-            self._print_new_events()
+            self._queue_new_events()
 
-    def _print_new_events(self) -> None:
+    def _queue_new_events(self) -> None:
         events = self.session.phases.events
         for e in events[self._printed:]:
             style = {"warning": "yellow", "error": "red"}.get(e.level, "")
-            self.console.print(Text(f"{e.t_s:8.2f} s  {e.phase.value:<9} {e.text}", style))
+            line = Text(f"{e.t_s:8.2f} s  {e.phase.value:<9} {e.text}", style)
+            if self._writer is None:  # outside ``with``: print here
+                self.console.print(line)
+                continue
+            try:
+                self._lines.put_nowait(line)
+            except queue.Full:
+                self._dropped += 1
         self._printed = len(events)
+
+    def _write_lines(self) -> None:
+        """The line writer thread: prints queued lines until the None sentinel."""
+        shown_dropped = 0
+        while (line := self._lines.get()) is not None:
+            if self._dropped > shown_dropped:
+                self.console.print(Text(f"({self._dropped - shown_dropped} event lines not "
+                                        "shown: the terminal was not reading; fly.log has "
+                                        "them)", "yellow"))
+                shown_dropped = self._dropped
+            self.console.print(line)
+        if self._dropped > shown_dropped:
+            self.console.print(Text(f"({self._dropped - shown_dropped} event lines not shown: "
+                                    "the terminal was not reading; fly.log has them)", "yellow"))
 
     def render(self) -> RenderableType:
         """The whole display for the current state."""
@@ -122,3 +170,10 @@ class FlyView:
             f"{num('coverage_fraction', '.3f')}, min separation {num('min_separation_m', '.2f')}"
             f" m, max speed {num('max_speed_mps', '.2f')} m/s, lost "
             f"{summary.get('vehicles_lost')}; outputs in {out}", highlight=False)
+
+
+def _bounded(fn: Callable[[], None], timeout_s: float = EXIT_WAIT_S) -> None:
+    """Run ``fn`` (terminal output) on a daemon thread; wait at most ``timeout_s``."""
+    t = threading.Thread(target=fn, name="fly-view-exit", daemon=True)
+    t.start()
+    t.join(timeout_s)

@@ -13,10 +13,13 @@ from __future__ import annotations
 import json
 import math
 import os
+import pty
 import re
+import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -102,12 +105,86 @@ def wait_until(cond: Callable[[], Any], timeout_s: float, what: str,
     raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
 
 
+class PtyChild:
+    """A child on a new pseudo-terminal (its session leader, the terminal's foreground
+    process group), as in a terminal window: ``type`` sends keys (Ctrl-C is b"\\x03"),
+    ``hang_up`` closes the window. What it shows is collected by a thread."""
+
+    def __init__(self, argv: list[str], env: dict[str, str]) -> None:
+        pid, self.master = pty.fork()
+        if pid == 0:  # the child: exec at once
+            # without the other cases' pty masters, or closing ours would not hang it up
+            os.closerange(3, os.sysconf("SC_OPEN_MAX"))
+            os.chdir(ROOT)
+            os.execve(argv[0], argv, env)
+        self.pid = pid
+        self.returncode: int | None = None
+        self._chunks: list[bytes] = []
+        self._closed = threading.Event()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        while not self._closed.is_set():
+            ready, _, _ = select.select([self.master], [], [], 0.05)
+            if not ready:
+                continue
+            try:
+                data = os.read(self.master, 65536)
+            except OSError:  # EIO: the child side is gone
+                return
+            if not data:
+                return
+            self._chunks.append(data)
+
+    def type(self, keys: bytes) -> None:
+        os.write(self.master, keys)
+
+    def stop_reading(self) -> None:
+        """The terminal stops reading (Ctrl-S, a hung window): the child's writes block once
+        the pty's buffer is full."""
+        self._closed.set()
+        self._reader.join()
+
+    def resume_reading(self) -> None:
+        self._closed.clear()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def hang_up(self) -> None:
+        self._closed.set()
+        self._reader.join()
+        os.close(self.master)
+
+    @property
+    def screen(self) -> str:
+        """Everything it wrote, ANSI escapes removed."""
+        raw = b"".join(self._chunks).decode(errors="replace")
+        return re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", raw)
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout_s: float) -> int:
+        deadline = time.monotonic() + timeout_s
+        while self.poll() is None:
+            if time.monotonic() > deadline:
+                raise subprocess.TimeoutExpired("fly", timeout_s)
+            time.sleep(0.02)
+        assert self.returncode is not None
+        return self.returncode
+
+
 @dataclass
 class FlyRun:
     """One `fly` child: its output directory, exit status, what it printed, and timings."""
 
     out: Path
-    proc: subprocess.Popen[bytes]
+    proc: subprocess.Popen[bytes] | PtyChild
     stdout_path: Path
     stderr_path: Path
     code: int | None = None
@@ -138,7 +215,7 @@ class FlyRun:
             self.exit_wall = time.monotonic()
             if self.proc.poll() is None:
                 os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
+                self.proc.wait(10)
 
     @property
     def stdout(self) -> str:
@@ -152,28 +229,53 @@ class FlyRun:
         return json.loads((self.out / "summary.json").read_text())
 
 
+_PORT_LOCK = threading.Lock()
+_PORT_BASES: set[int] = set()
+
+
+def distinct_port_bases() -> tuple[int, int]:
+    """`free_port_bases` for 3 vehicles, never the same range twice in this module (the
+    cases pick their ports concurrently)."""
+    with _PORT_LOCK:
+        while (bases := free_port_bases(3))[0] in _PORT_BASES:
+            pass
+        _PORT_BASES.add(bases[0])
+        return bases
+
+
 def start_fly(tmp: Path, name: str, *, speed: float, duration_s: float,
-              prelude: str = "", **kw: Any) -> FlyRun:
-    """`run_fly` of BARRIER3 in a child in its own session (``prelude``: Python run first in
-    the child, e.g. a fault injection); stdout and stderr go to files."""
+              prelude: str = "", mission: Path | None = None, terminal: bool = False,
+              **kw: Any) -> FlyRun:
+    """`run_fly` of ``mission`` (default BARRIER3) in a child in its own session
+    (``prelude``: Python run first in the child, e.g. a fault injection); stdout and stderr
+    go to files, or with ``terminal`` to a pseudo-terminal (`PtyChild`)."""
     case = tmp / name
     case.mkdir()
-    mission = write_mission(case, BARRIER3.format(duration=duration_s))
+    if mission is None:
+        mission = write_mission(case, BARRIER3.format(duration=duration_s))
     out = case / "out"
-    args = fly_args(mission, out, speed=speed, quiet=False, sim_ports=free_port_bases(3), **kw)
+    args = fly_args(mission, out, speed=speed, quiet=False, sim_ports=distinct_port_bases(),
+                    **kw)
     code = (f"{prelude}\nimport argparse, sys\nfrom gcs_swarm.fly import run_fly\n"
             f"sys.exit(run_fly(argparse.Namespace(**{vars(args)!r})))\n")
     stdout_path, stderr_path = case / "stdout.txt", case / "stderr.txt"
+    argv = [sys.executable, "-c", code]
+    if terminal:
+        child = PtyChild(argv, {**os.environ, "TERM": "xterm-256color", "COLUMNS": "120"})
+        return FlyRun(out, child, stdout_path, stderr_path)
     with stdout_path.open("wb") as so, stderr_path.open("wb") as se:
-        proc = subprocess.Popen([sys.executable, "-c", code], stdout=so, stderr=se, cwd=ROOT,
+        proc = subprocess.Popen(argv, stdout=so, stderr=se, cwd=ROOT,
                                 stdin=subprocess.DEVNULL, start_new_session=True)
-    run = FlyRun(out, proc, stdout_path, stderr_path)
-    return run
+    return FlyRun(out, proc, stdout_path, stderr_path)
 
 
 def _sim_pid(run: FlyRun) -> int:
-    m = wait_until(lambda: re.search(r"built-in simulator running: pid (\d+)", run.log()), 120,
-                   "the simulator's pid in fly.log")
+    def found() -> Any:
+        return (re.search(r"built-in simulator running: pid (\d+)", run.log())
+                or run.proc.poll() is not None)
+
+    m = wait_until(found, 120, "the simulator's pid in fly.log")
+    assert m is not True, f"fly exited early: {run.log()[-2000:]}"
     return int(m.group(1))
 
 
@@ -193,6 +295,37 @@ def case_signal_at_task_60(tmp: Path, sig: signal.Signals) -> FlyRun:
     wait_until(lambda: run.task_s() >= 60.0 or run.proc.poll() is not None, 200,
                "task 60 s in fly.log")
     run.signal(sig)
+    if sig is signal.SIGHUP:  # a closed terminal: the kernel's SIGHUP, then the shell's
+        # (once the first was taken: two pending SIGHUPs would be delivered as one)
+        wait_until(lambda: "stopping: signal SIGHUP" in run.log(), 10, "the stop in fly.log")
+        run.signal(sig)
+    return _finish(run, 120)
+
+
+SURVEY = ROOT / "missions/examples/rectangular-plot.yaml"
+
+
+def case_ctrl_c_in_a_terminal(tmp: Path) -> FlyRun:
+    """A survey (its re-plan worker runs in fly's process group) in a terminal, live view on;
+    Ctrl-C typed at task 10 s."""
+    run = start_fly(tmp, "pty_ctrl_c", speed=2.0, duration_s=0, mission=SURVEY, terminal=True)
+    run.sim_pid = _sim_pid(run)
+    wait_until(lambda: run.task_s() >= 10.0 or run.proc.poll() is not None, 200,
+               "task 10 s in fly.log")
+    run.signals_wall.append(time.monotonic())
+    assert isinstance(run.proc, PtyChild)
+    run.proc.type(b"\x03")
+    return _finish(run, 120)
+
+
+def case_terminal_closed(tmp: Path) -> FlyRun:
+    run = start_fly(tmp, "pty_hangup", speed=2.0, duration_s=100, terminal=True)
+    run.sim_pid = _sim_pid(run)
+    wait_until(lambda: run.task_s() >= 10.0 or run.proc.poll() is not None, 200,
+               "task 10 s in fly.log")
+    run.signals_wall.append(time.monotonic())
+    assert isinstance(run.proc, PtyChild)
+    run.proc.hang_up()
     return _finish(run, 120)
 
 
@@ -261,6 +394,19 @@ def case_nan_command(tmp: Path) -> FlyRun:
     return _finish(run, 300)
 
 
+def case_terminal_not_reading(tmp: Path) -> FlyRun:
+    run = start_fly(tmp, "pty_blocked", speed=2.0, duration_s=40, terminal=True)
+    run.sim_pid = _sim_pid(run)
+    wait_until(lambda: run.task_s() >= 5.0 or run.proc.poll() is not None, 200, "task 5 s")
+    assert isinstance(run.proc, PtyChild)
+    run.proc.stop_reading()
+    # the task goes on while nobody reads the terminal (fly.log's progress lines say so)
+    run.notes["flew_on"] = bool(wait_until(
+        lambda: run.task_s() >= 30.0 or run.proc.poll() is not None, 120, "task 30 s"))
+    run.proc.resume_reading()
+    return _finish(run, 120)
+
+
 CASES: dict[str, Callable[[Path], FlyRun]] = {
     "SIGINT": lambda tmp: case_signal_at_task_60(tmp, signal.SIGINT),
     "SIGTERM": lambda tmp: case_signal_at_task_60(tmp, signal.SIGTERM),
@@ -270,6 +416,9 @@ CASES: dict[str, Callable[[Path], FlyRun]] = {
     "frozen": case_frozen_simulator,
     "nan": case_nan_command,
     "simdies": case_simulator_dies,
+    "pty_ctrl_c": case_ctrl_c_in_a_terminal,
+    "pty_hangup": case_terminal_closed,
+    "pty_blocked": case_terminal_not_reading,
 }
 
 
@@ -345,7 +494,8 @@ def test_signal_at_task_60_lands_every_vehicle_writes_outputs_and_exits_1(
     assert run.exit_wall - stop_wall <= EXIT_AFTER_SIGNAL_S
     summary = run.summary()
     stop = summary["stop"]
-    assert stop["signals"] == [sig]
+    # a repeated SIGHUP (the shell's after the kernel's) does not skip the wait
+    assert stop["signals"] == ([sig] * 2 if sig == "SIGHUP" else [sig])
     # the signal came at task 60 s (fly.log's progress line) and was acted on within a poll
     assert 60.0 <= stop["task_time_s"] <= 61.0
     assert {sid: s["state"] for sid, s in stop["vehicles"].items()} == {
@@ -467,4 +617,51 @@ def test_simulator_that_dies_ends_the_run_at_once_with_outputs(
     assert stop["wait_wall_s"] < 1.5
     assert run.exit_wall - run.notes["killed_wall"] <= EXIT_AFTER_SIGNAL_S
     assert (run.out / "trajectory.csv").exists() and (run.out / "trajectories_3d.png").exists()
+    assert_nothing_left_behind(run)
+
+
+def test_ctrl_c_typed_in_a_terminal_stops_a_survey_cleanly(
+        runs: dict[str, Future[FlyRun]]) -> None:
+    """The terminal's own SIGINT reaches fly and the survey's re-plan worker (one process
+    group) but not the simulator: the vehicles land, no traceback appears on the screen."""
+    run = runs["pty_ctrl_c"].result(timeout=600)
+    assert isinstance(run.proc, PtyChild)
+    screen = run.proc.screen
+    assert run.code == 1, screen[-3000:]
+    stop = run.summary()["stop"]
+    assert stop["signals"] == ["SIGINT"] and stop["phase"] == "run"
+    assert {s["state"] for s in stop["vehicles"].values()} == {"landed"}
+    assert stop["message"] in screen
+    assert "Traceback" not in screen and "KeyboardInterrupt" not in screen
+    assert run.exit_wall - run.signals_wall[0] <= EXIT_AFTER_SIGNAL_S
+    assert_down_and_disarmed(read_tlog(run.out / "flight.tlog"), [1, 2, 3])
+    assert_nothing_left_behind(run)  # the re-plan worker too: it is in fly's process group
+
+
+def test_closed_terminal_lands_every_vehicle_and_writes_outputs(
+        runs: dict[str, Future[FlyRun]]) -> None:
+    """The window closes: SIGHUP, and every write to the terminal fails from then on."""
+    run = runs["pty_hangup"].result(timeout=600)
+    assert run.code == 1
+    summary = run.summary()
+    stop = summary["stop"]
+    assert stop["signals"][0] == "SIGHUP" and not stop["wait_skipped"]
+    assert re.fullmatch(r"stopped by the terminal closing \(SIGHUP\) at task 1\d s: "
+                        r"3 vehicles landed", stop["message"]), stop["message"]
+    assert (run.out / "trajectories_3d.png").stat().st_size > 0
+    assert "Traceback" not in run.log()
+    assert_down_and_disarmed(read_tlog(run.out / "flight.tlog"), [1, 2, 3])
+    assert_nothing_left_behind(run)
+
+
+def test_a_terminal_that_stops_reading_does_not_hold_up_the_control_loop(
+        runs: dict[str, Future[FlyRun]]) -> None:
+    """25 s of task (12.5 s wall at --speed 2) with nobody reading the live view: writes to
+    the terminal block, the control loop must not (before the view wrote from its own
+    threads, this lost every vehicle to its offboard-loss failsafe within seconds)."""
+    run = runs["pty_blocked"].result(timeout=600)
+    summary = run.summary()
+    assert run.code == 0, "\n".join(summary["events"])
+    assert summary["completed"] and summary["vehicles_dropped"] == []
+    assert_down_and_disarmed(read_tlog(run.out / "flight.tlog"), [1, 2, 3])
     assert_nothing_left_behind(run)
