@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from gcs_swarm.app import prepare_kernels
+from gcs_swarm.coordinator.outcome import describe, vehicle_outcomes
 from gcs_swarm.coordinator.phases import Phase, PhaseConfig
 from gcs_swarm.coordinator.session import GCS_COMPONENT_ID, GCS_SYSTEM_ID, CoordinatorSession
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED, MissionError
@@ -479,8 +480,12 @@ def run_fly(args: argparse.Namespace) -> int:
             except Exception as exc:  # a bug of the app: still write what the run produced
                 fly_log.error("fly stopped by an internal error", exc_info=exc)
                 code = EXIT_NOT_COMPLETED
-                error = (f"internal error ({type(exc).__name__}: {exc}); the traceback is in "
-                         f"{plan.out / 'fly.log'}")
+                cause: BaseException = exc
+                while isinstance(cause, BaseExceptionGroup) and cause.exceptions:
+                    cause = cause.exceptions[0]  # the app's TaskGroup wraps what failed
+                left = describe(vehicle_outcomes(session, clock.now_s()))
+                error = (f"internal error ({type(cause).__name__}: {cause}): {left}; the "
+                         f"traceback is in {plan.out / 'fly.log'}")
             finally:
                 tlog.close()
                 session.close()

@@ -407,6 +407,23 @@ def case_terminal_not_reading(tmp: Path) -> FlyRun:
     return _finish(run, 120)
 
 
+APP_BUG_PRELUDE = """
+from gcs_swarm.coordinator.session import CoordinatorSession
+_real_tick = CoordinatorSession.tick
+def _tick(self, now_s):  # a bug outside the session's own containment: tick itself raises
+    if self.phases.task_time_s(now_s) >= 3.0:
+        raise RuntimeError("injected bug in the app's tick")
+    return _real_tick(self, now_s)
+CoordinatorSession.tick = _tick
+"""
+
+
+def case_app_bug(tmp: Path) -> FlyRun:
+    run = start_fly(tmp, "appbug", speed=2.0, duration_s=40, prelude=APP_BUG_PRELUDE)
+    run.sim_pid = _sim_pid(run)
+    return _finish(run, 300)
+
+
 CASES: dict[str, Callable[[Path], FlyRun]] = {
     "SIGINT": lambda tmp: case_signal_at_task_60(tmp, signal.SIGINT),
     "SIGTERM": lambda tmp: case_signal_at_task_60(tmp, signal.SIGTERM),
@@ -419,6 +436,7 @@ CASES: dict[str, Callable[[Path], FlyRun]] = {
     "pty_ctrl_c": case_ctrl_c_in_a_terminal,
     "pty_hangup": case_terminal_closed,
     "pty_blocked": case_terminal_not_reading,
+    "appbug": case_app_bug,
 }
 
 
@@ -664,4 +682,24 @@ def test_a_terminal_that_stops_reading_does_not_hold_up_the_control_loop(
     assert run.code == 0, "\n".join(summary["events"])
     assert summary["completed"] and summary["vehicles_dropped"] == []
     assert_down_and_disarmed(read_tlog(run.out / "flight.tlog"), [1, 2, 3])
+    assert_nothing_left_behind(run)
+
+
+def test_an_exception_escaping_the_app_still_writes_the_outputs(
+        runs: dict[str, Future[FlyRun]]) -> None:
+    """The control loop itself dies: no traceback on the terminal, one error line saying
+    where the vehicles were left, the traceback in fly.log, every output, exit 1."""
+    run = runs["appbug"].result(timeout=600)
+    assert run.code == 1
+    error_lines = [ln for ln in run.stderr.splitlines() if ln.startswith("error:")]
+    assert len(error_lines) == 1, run.stderr
+    assert re.match(r"error: internal error \(RuntimeError: injected bug in the app's tick\): "
+                    r"3 vehicles still airborne \(1: offboard, its offboard-loss failsafe takes "
+                    r"over", error_lines[0]), error_lines[0]
+    assert "Traceback" not in run.stderr + run.stdout
+    log = run.log()
+    assert "Traceback" in log and "injected bug in the app's tick" in log
+    summary = run.summary()
+    assert any("internal error (RuntimeError" in e for e in summary["events"])
+    assert (run.out / "trajectory.csv").exists() and (run.out / "trajectories_3d.png").exists()
     assert_nothing_left_behind(run)
