@@ -338,6 +338,16 @@ def case_stop_during_takeoff(tmp: Path) -> FlyRun:
     return _finish(run, 120)
 
 
+def case_stop_in_phase(tmp: Path, phase: str) -> FlyRun:
+    """SIGINT as soon as fly.log shows ``phase`` (connect: the simulator is up)."""
+    run = start_fly(tmp, f"in_{phase}", speed=1.0, duration_s=100)
+    run.sim_pid = _sim_pid(run)
+    marker = "waiting for 3 vehicles" if phase == "connect" else f"phase {phase}"
+    wait_until(lambda: marker in run.log() or run.proc.poll() is not None, 200, marker)
+    run.signal(signal.SIGINT)
+    return _finish(run, 120)
+
+
 def case_second_sigint(tmp: Path) -> FlyRun:
     run = start_fly(tmp, "second", speed=1.0, duration_s=100)
     run.sim_pid = _sim_pid(run)
@@ -429,6 +439,8 @@ CASES: dict[str, Callable[[Path], FlyRun]] = {
     "SIGTERM": lambda tmp: case_signal_at_task_60(tmp, signal.SIGTERM),
     "SIGHUP": lambda tmp: case_signal_at_task_60(tmp, signal.SIGHUP),
     "takeoff": case_stop_during_takeoff,
+    "in_connect": lambda tmp: case_stop_in_phase(tmp, "connect"),
+    "in_join": lambda tmp: case_stop_in_phase(tmp, "join"),
     "second": case_second_sigint,
     "frozen": case_frozen_simulator,
     "nan": case_nan_command,
@@ -551,6 +563,27 @@ def test_stop_during_takeoff_leaves_every_vehicle_disarmed_on_the_ground(
     assert "stopped by SIGTERM in phase takeoff" in stop["message"]
     assert {s["state"] for s in stop["vehicles"].values()} == {"landed"}
     assert_down_and_disarmed(read_tlog(run.out / "flight.tlog"), [1, 2, 3])
+    assert_nothing_left_behind(run)
+
+
+@pytest.mark.parametrize("phase", ["connect", "join"])
+def test_ctrl_c_in_phase_ends_with_every_vehicle_down_and_the_outputs(
+        runs: dict[str, Future[FlyRun]], phase: str) -> None:
+    run = runs[f"in_{phase}"].result(timeout=600)
+    assert run.code == 1, run.stderr
+    assert run.exit_wall - run.signals_wall[0] <= EXIT_AFTER_SIGNAL_S
+    summary = run.summary()
+    stop = summary["stop"]
+    assert stop["phase"] == phase and stop["signals"] == ["SIGINT"]
+    assert stop["message"].startswith(f"stopped by the operator (SIGINT) in phase {phase} ")
+    assert stop["message"] in run.stderr and "Traceback" not in run.stderr
+    # in connect nothing flew yet: "on the ground" (or nobody heard yet); in join: landed
+    states = {s["state"] for s in stop["vehicles"].values()}
+    assert states <= ({"on the ground"} if phase == "connect" else {"landed"}), stop
+    assert phase == "connect" or len(stop["vehicles"]) == 3
+    assert (run.out / "trajectory.csv").exists()
+    if phase == "join":
+        assert_down_and_disarmed(read_tlog(run.out / "flight.tlog"), [1, 2, 3])
     assert_nothing_left_behind(run)
 
 
