@@ -6,6 +6,7 @@ mission's ``connections:``) the built-in simulator (`sim-bridge`, a child proces
 mission's vehicles from their start positions, on the mission origin (or PX4's default one),
 at ``--speed K``, and is stopped whatever happens. Time is a `MissionClock` (monotonic wall
 time x K), so under the simulator's speed-up the coordinator runs on the same scaled time.
+SIGINT, SIGTERM and SIGHUP stop a run safely (`gcs_swarm.stopping`, in `run_fly`).
 """
 
 from __future__ import annotations

@@ -241,6 +241,8 @@ class MissionPhases:
         self._log(now_s, "warning", f"stopping: {reason}")
         self._aborting = True
         self.exit_code = EXIT_NOT_COMPLETED
+        if self.phase is Phase.END:
+            return  # the end action is under way already: keep waiting for it
         self.fleet.commands.cancel_all(now_s)
         self._enter(now_s, Phase.END)
 
