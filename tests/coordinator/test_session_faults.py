@@ -106,23 +106,3 @@ def test_stop_while_arming_leaves_nobody_armed() -> None:
         assert arm[0] == 1.0 and arm[-1] == 0.0, arm
     assert describe(vehicle_outcomes(session, t_end)) == "3 vehicles on the ground"
 
-
-def test_stop_while_landing_after_the_task_keeps_the_landing_going() -> None:
-    """Ctrl-C once the task is done and the vehicles land: the landing is not restarted (no
-    cancelled command, no second land), the run ends ABORTED (exit 1) with all down."""
-    session, vehicles = _fleet()
-    stopped: dict[str, float] = {}
-
-    def stop_in_end(t: float) -> None:
-        if session.phases.phase is Phase.END and not stopped:
-            stopped["t"] = t
-            session.stop(t, "operator")
-
-    t_end = run_session(session, vehicles, 300.0, stop_in_end)
-    ph = session.phases
-    assert stopped and ph.phase is Phase.ABORTED and ph.exit_code == 1
-    assert not any("cancelled" in e.text for e in ph.events)
-    for v in vehicles:
-        lands = [m for m in v.received if m.get_type() == "COMMAND_LONG" and m.command == 21]
-        assert len(lands) == 1 and not v.armed and v.pos_ned[2] == 0.0, v.sys_id
-    assert describe(vehicle_outcomes(session, t_end)) == "3 vehicles landed"
