@@ -444,57 +444,52 @@ class SimBridge:
 
     # -- the paced loop --------------------------------------------------------------------
 
-    async def _run(self) -> None:
-        world = self.world
+    def _step_batch(self, may_step: Callable[[float, float], bool]) -> None:
+        """Step while the wall clock (``--speed``) and ``may_step(now_s, dt_s)`` allow, for at
+        most BATCH_WALL_S of wall time (then the loop yields to socket I/O)."""
+        world, clock = self.world, self.clock
         assert world is not None
-        clock = self.clock
         dt_s = world.dt_s
-        budget_s = self.BATCH_WALL_S
+        batch_start = time.monotonic()
+        ran = 0
+        while may_step(clock.now_s, dt_s) and clock.now_s + dt_s <= clock.target_s() + 1e-9:
+            world.step()
+            ran += 1
+            if time.monotonic() - batch_start > self.BATCH_WALL_S:
+                break
+        if ran:
+            self._wake_waiters()
+
+    async def _pace(self) -> None:
+        """Wait for the wall clock's next step (warn once if the loop cannot keep up)."""
+        clock = self.clock
+        if clock.check_lag() and self.slow_warning is None:
+            self.slow_warning = (
+                f"sim-bridge: cannot keep up with --speed {self.config.speed:g}; "
+                f"running at about {clock.real_time_factor():.1f}x real time"
+            )
+            log.warning(self.slow_warning)
+        assert self.world is not None
+        await asyncio.sleep(clock.wall_until_s(clock.now_s + self.world.dt_s))
+
+    async def _run(self) -> None:
+        def always(now_s: float, dt_s: float) -> bool:
+            return True
+
         while True:
-            batch_start = time.monotonic()
-            ran = 0
-            while clock.now_s + dt_s <= clock.target_s() + 1e-9:
-                world.step()
-                ran += 1
-                if time.monotonic() - batch_start > budget_s:
-                    break
-            if ran:
-                self._wake_waiters()
-            if clock.check_lag() and self.slow_warning is None:
-                self.slow_warning = (
-                    f"sim-bridge: cannot keep up with --speed {self.config.speed:g}; "
-                    f"running at about {clock.real_time_factor():.1f}x real time"
-                )
-                log.warning(self.slow_warning)
-            await asyncio.sleep(clock.wall_until_s(clock.now_s + dt_s))
+            self._step_batch(always)
+            await self._pace()
 
     async def _run_lockstep(self) -> None:
         """As ``_run``, but a step is taken only within the grants; at each grant reached,
         every vehicle reports its status (repeated while it waits for the next grant)."""
-        world, grants = self.world, self.grants
-        assert world is not None and grants is not None
-        clock = self.clock
-        dt_s = world.dt_s
-        budget_s = self.BATCH_WALL_S
+        grants, clock = self.grants, self.clock
+        assert self.world is not None and grants is not None
+        dt_s = self.world.dt_s
         while True:
-            batch_start = time.monotonic()
-            ran = 0
-            while (grants.may_step(clock.now_s, dt_s)
-                   and clock.now_s + dt_s <= clock.target_s() + 1e-9):
-                world.step()
-                ran += 1
-                if time.monotonic() - batch_start > budget_s:
-                    break
-            if ran:
-                self._wake_waiters()
+            self._step_batch(grants.may_step)
             if grants.may_step(clock.now_s, dt_s):  # paced by --speed, or out of budget
-                if clock.check_lag() and self.slow_warning is None:
-                    self.slow_warning = (
-                        f"sim-bridge: cannot keep up with --speed {self.config.speed:g}; "
-                        f"running at about {clock.real_time_factor():.1f}x real time"
-                    )
-                    log.warning(self.slow_warning)
-                await asyncio.sleep(clock.wall_until_s(clock.now_s + dt_s))
+                await self._pace()
                 continue
             if grants.status_due(clock.now_s):
                 self._send_status()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import math
 import socket
+import time
 
 import pytest
 from test_endpoint import TIMEOUT_S, _listen, _plan
@@ -53,8 +54,12 @@ async def test_world_steps_to_the_smallest_grant_and_reports_after_its_telemetry
             assert sim.clock.now_s == 0.0
             # vehicle 1 granted 0.5 s, vehicle 2 nothing: the world waits for the smaller
             _grant(listeners[0], gcs, plan.api_port(0), 1, 500_000)
-            await asyncio.sleep(0)  # let it receive (no step may follow)
-            assert sim.clock.now_s == 0.0
+            assert sim.grants is not None
+            deadline = time.monotonic() + TIMEOUT_S
+            while sim.grants._grant_us[0] != 500_000:  # its datagram is in flight
+                assert time.monotonic() < deadline, "grant never received"
+                await asyncio.sleep(0)
+            assert sim.clock.now_s == 0.0 and sim.grants.grant_us == 0
             # both granted 0.1 s (vehicle 1's larger grant stands, the smallest rules)
             _grant(listeners[1], gcs, plan.api_port(1), 2, 100_000)
             for k in (0, 1):
