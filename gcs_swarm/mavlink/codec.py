@@ -123,7 +123,7 @@ class FrameParser:
     def feed_datagram(self, data: bytes) -> list[Frame]:
         """Parse one UDP datagram: whole packets only; a truncated tail is dropped."""
         out: list[Frame] = []
-        used = self._parse(data, out)
+        used = self._parse(data, out, datagram=True)
         if used < len(data):
             self.stats.junk_bytes += len(data) - used
         return out
@@ -140,75 +140,98 @@ class FrameParser:
         self._buf = bytearray(data[used:])
         return out
 
-    def _parse(self, data: bytes, out: list[Frame]) -> int:
-        """Append the frames found in data to out; return how many bytes were consumed."""
+    def _parse(self, data: bytes, out: list[Frame], datagram: bool = False) -> int:
+        """Append the frames found in data to out; return how many bytes were consumed.
+
+        ``datagram``: data is one UDP datagram, whose checksum already protects it: a frame
+        of an id nobody asked for is then passed on raw without its CRC checked when it ends
+        where the datagram does or where the next frame starts (a false start inside junk
+        cannot hide a wanted frame that way: that one is CRC-checked as always).
+        """
         i = 0
         n = len(data)
         stats = self.stats
         wanted = self._wanted
         verifier = self._verifier
-        view = memoryview(data)
-        while i < n:
-            magic = data[i]
-            if magic == _MAGIC_V2:
-                if n - i < _HEADER_V2:
+        crc_extra = _CRC_EXTRA
+        decoders = _DECODERS
+        crc16 = _crc16_update
+        frames = decoded = skipped = 0
+        try:
+            while i < n:
+                magic = data[i]
+                if magic == _MAGIC_V2:
+                    if n - i < _HEADER_V2:
+                        break
+                    _, plen, iflags, cflags, seq, sys_id, comp_id, id_lo, id_hi = (
+                        _H2.unpack_from(data, i))
+                    if iflags & ~0x01:
+                        stats.junk_bytes += 1
+                        i += 1
+                        continue
+                    signed = iflags == 1
+                    hlen = _HEADER_V2
+                    total = _HEADER_V2 + plen + 2 + (_SIG_LEN if signed else 0)
+                    msg_id = id_lo | (id_hi << 16)
+                elif magic == _MAGIC_V1:
+                    if n - i < _HEADER_V1:
+                        break
+                    _, plen, seq, sys_id, comp_id, msg_id = _H1.unpack_from(data, i)
+                    signed = False
+                    iflags = cflags = 0
+                    hlen = _HEADER_V1
+                    total = _HEADER_V1 + plen + 2
+                else:
+                    j = _next_magic(data, i + 1)
+                    stats.junk_bytes += j - i
+                    i = j
+                    continue
+                if n - i < total:
                     break
-                _, plen, iflags, _, seq, sys_id, comp_id, id_lo, id_hi = _H2.unpack_from(data, i)
-                if iflags & ~0x01:
-                    stats.junk_bytes += 1
-                    i += 1
+                extra = crc_extra.get(msg_id)
+                want = extra is not None and (wanted is None or msg_id in wanted)
+                if extra is not None and (
+                        want or not datagram or (i + total < n and data[i + total] not in _MAGICS)):
+                    crc_end = i + hlen + plen
+                    crc = crc16(extra, crc16(data[i + 1 : crc_end], 0xFFFF))
+                    if crc != data[crc_end] | (data[crc_end + 1] << 8):
+                        # not a packet (or a corrupt one): resynchronise on the next magic byte
+                        stats.crc_errors += 1
+                        stats.junk_bytes += 1
+                        i += 1
+                        continue
+                raw = data[i : i + total] if (i or total != n) else data
+                i += total
+                frames += 1
+                if verifier is not None and not verifier.check(raw, msg_id):
+                    stats.rejected += 1
                     continue
-                signed = iflags == 1
-                total = _HEADER_V2 + plen + 2 + (_SIG_LEN if signed else 0)
-                msg_id = id_lo | (id_hi << 16)
-                crc_end = i + _HEADER_V2 + plen
-            elif magic == _MAGIC_V1:
-                if n - i < _HEADER_V1:
-                    break
-                _, plen, seq, sys_id, comp_id, msg_id = _H1.unpack_from(data, i)
-                signed = False
-                total = _HEADER_V1 + plen + 2
-                crc_end = i + _HEADER_V1 + plen
-            else:
-                j = _next_magic(data, i + 1)
-                stats.junk_bytes += j - i
-                i = j
-                continue
-            if n - i < total:
-                break
-            extra = _CRC_EXTRA.get(msg_id)
-            if extra is not None:
-                crc = _crc16_update(extra, _crc16_update(view[i + 1 : crc_end], 0xFFFF))
-                if crc != data[crc_end] | (data[crc_end + 1] << 8):
-                    # not a packet (or a corrupt one): resynchronise on the next magic byte
-                    stats.crc_errors += 1
-                    stats.junk_bytes += 1
-                    i += 1
-                    continue
-            raw = data[i : i + total] if (i or total != n) else data
-            i += total
-            stats.frames += 1
-            if verifier is not None and not verifier.check(raw, msg_id):
-                stats.rejected += 1
-                continue
-            msg: MAVLinkMessage | None = None
-            if extra is not None and (wanted is None or msg_id in wanted):
-                try:
-                    msg = _decode(raw, msg_id, magic == _MAGIC_V2, signed)
-                except (MAVError, struct.error, TypeError, ValueError):
-                    stats.decode_errors += 1
-                    continue
-                stats.decoded += 1
-            else:
-                stats.skipped += 1
-                self.skipped_by_id[msg_id] += 1
-                if not self._keep_undecoded:
-                    continue
-            out.append(Frame(raw, msg_id, sys_id, comp_id, seq, signed, msg))
+                msg: MAVLinkMessage | None = None
+                if want:
+                    try:
+                        msg = decoders[msg_id](raw, hlen, plen, seq, sys_id, comp_id, iflags,
+                                               cflags, signed)
+                    except (MAVError, struct.error, TypeError, ValueError):
+                        stats.decode_errors += 1
+                        continue
+                    decoded += 1
+                else:
+                    skipped += 1
+                    self.skipped_by_id[msg_id] += 1
+                    if not self._keep_undecoded:
+                        continue
+                out.append(Frame(raw, msg_id, sys_id, comp_id, seq, signed, msg))
+        finally:
+            stats.frames += frames
+            stats.decoded += decoded
+            stats.skipped += skipped
         return i
 
 
-_Decoder = Callable[[bytes, object, bytearray, int, bool, "int | None"], MAVLinkMessage]
+#: decode(raw, header_len, payload_len, seq, sys_id, comp_id, incompat_flags, compat_flags,
+#: signed) -> message, for one CRC-checked packet ``raw`` (see `_make_decoder`)
+_Decoder = Callable[[bytes, int, int, int, int, int, int, int, bool], MAVLinkMessage]
+_MAGICS = (_MAGIC_V2, _MAGIC_V1)
 
 
 def _text(value: object) -> object:
@@ -219,13 +242,14 @@ def _text(value: object) -> object:
 
 
 def _make_decoder(cls: type[MAVLinkMessage]) -> _Decoder:
-    """``decode(payload, header, msgbuf, crc, signed, link_id)`` -> a ``cls`` message, equal
-    to pymavlink's decode of the same packet, in one generated function: unpack the payload
-    (MAVLink 2 trims trailing zero bytes: padded back here), then assign the attributes in
-    pymavlink's constructor order (so instances share its attribute layout), wire order ->
-    field order, arrays as lists, char[] as str. No second header parse and CRC (the parser
-    checked them), no constructor (it costs about half of a decode and only assigns these
-    attributes). The source uses only the dialect's own field names (Python identifiers).
+    """A `_Decoder` for ``cls``, equal to pymavlink's decode of the same packet, in one
+    generated function: unpack the payload (MAVLink 2 trims trailing zero bytes: padded back
+    here; a longer payload, from a sender with a newer dialect, is cut to this one's fields as
+    pymavlink does), then build the header and assign the attributes in pymavlink's
+    constructor order (so instances share its attribute layout), wire order -> field order,
+    arrays as lists, char[] as str. No second header parse and CRC (the parser did them), no
+    constructor calls (they cost about half of a decode and only assign these attributes).
+    The source uses only the dialect's own field names (Python identifiers).
     """
     names = list(cls.fieldnames)
     if not all(name.isidentifier() for name in names):
@@ -247,18 +271,30 @@ def _make_decoder(cls: type[MAVLinkMessage]) -> _Decoder:
             value = f"list(t[{first}:{first + n}])"
         stores.append(f"    m.{names[k]} = {value}\n")
     source = (
-        "def decode(payload, header, msgbuf, crc, signed, link_id):\n"
-        "    short = _size - len(payload)\n"
-        "    t = _unpack(payload + bytes(short) if short > 0 else payload)\n"
+        "def decode(raw, hlen, plen, seq, sys_id, comp_id, iflags, cflags, signed):\n"
+        "    end = hlen + plen\n"
+        "    payload = raw[hlen:end]\n"
+        "    if plen < _size:\n"
+        "        t = _unpack(payload + _ZEROS[: _size - plen])\n"
+        "    else:\n"
+        "        t = _unpack_from(raw, hlen)\n"
+        "    h = _new(_Header)\n"
+        "    h.mlen = plen\n"
+        "    h.seq = seq\n"
+        "    h.srcSystem = sys_id\n"
+        "    h.srcComponent = comp_id\n"
+        "    h.msgId = _msg_id\n"
+        "    h.incompat_flags = iflags\n"
+        "    h.compat_flags = cflags\n"
         "    m = _new(_cls)\n"
-        "    m._header = header\n"
+        "    m._header = h\n"
         "    m._payload = payload\n"
-        "    m._msgbuf = msgbuf\n"
-        "    m._crc = crc\n"
+        "    m._msgbuf = bytearray(raw)\n"
+        "    m._crc = raw[end] | (raw[end + 1] << 8)\n"
         "    m._fieldnames = _fieldnames\n"
         "    m._type = _msgname\n"
         "    m._signed = signed\n"
-        "    m._link_id = link_id\n"
+        "    m._link_id = raw[end + 2] if signed else None\n"
         "    m._instances = None\n"
         "    m._instance_field = _instance_field\n"
         "    m._instance_offset = _instance_offset\n"
@@ -267,9 +303,10 @@ def _make_decoder(cls: type[MAVLinkMessage]) -> _Decoder:
     )
     namespace: dict[str, object] = {
         "_new": object.__new__, "_cls": cls, "_size": cls.unpacker.size,
-        "_unpack": cls.unpacker.unpack, "_text": _text, "_fieldnames": cls.fieldnames,
-        "_msgname": cls.msgname, "_instance_field": cls.instance_field,
-        "_instance_offset": cls.instance_offset,
+        "_unpack": cls.unpacker.unpack, "_unpack_from": cls.unpacker.unpack_from,
+        "_ZEROS": bytes(256), "_Header": _Header, "_msg_id": cls.id, "_text": _text,
+        "_fieldnames": cls.fieldnames, "_msgname": cls.msgname,
+        "_instance_field": cls.instance_field, "_instance_offset": cls.instance_offset,
     }
     exec(source, namespace)  # trusted: generated from the dialect's field names only
     decode = namespace["decode"]
@@ -277,24 +314,73 @@ def _make_decoder(cls: type[MAVLinkMessage]) -> _Decoder:
     return decode  # type: ignore[no-any-return]
 
 
-_DECODERS: dict[int, _Decoder] = {}
+class _DecoderTable(dict[int, _Decoder]):
+    """Message id -> its `_Decoder`, generated on first use."""
+
+    def __missing__(self, msg_id: int) -> _Decoder:
+        decoder = self[msg_id] = _make_decoder(mavlink2.mavlink_map[msg_id])
+        return decoder
+
+
+_DECODERS = _DecoderTable()
 _Header = mavlink2.MAVLink_header
 
 
 def _decode(raw: bytes, msg_id: int, v2: bool, signed: bool) -> MAVLinkMessage:
     """Decode a CRC-checked packet into a pymavlink message with its header fields set."""
-    decoder = _DECODERS.get(msg_id)
-    if decoder is None:
-        decoder = _DECODERS[msg_id] = _make_decoder(mavlink2.mavlink_map[msg_id])
     end = len(raw) - 2 - (_SIG_LEN if signed else 0)
     if v2:
-        hlen = _HEADER_V2
-        header = _Header(msg_id, raw[2], raw[3], end - hlen, raw[4], raw[5], raw[6])
-    else:
-        hlen = _HEADER_V1
-        header = _Header(msg_id, 0, 0, end - hlen, raw[2], raw[3], raw[4])
-    return decoder(raw[hlen:end], header, bytearray(raw), raw[end] | (raw[end + 1] << 8),
-                   signed, raw[end + 2] if signed else None)
+        return _DECODERS[msg_id](raw, _HEADER_V2, end - _HEADER_V2, raw[4], raw[5], raw[6],
+                                 raw[2], raw[3], signed)
+    return _DECODERS[msg_id](raw, _HEADER_V1, end - _HEADER_V1, raw[2], raw[3], raw[4], 0, 0,
+                             False)
+
+
+def message_builder(cls: type[MAVLinkMessage]) -> Callable[..., MAVLinkMessage]:
+    """``build(*fields)`` equal to ``cls(*fields)`` (same attributes, header and types, in
+    the constructor's order), without pymavlink's constructor chain: for messages built many
+    at a time (a tick's setpoints). Fields are given in declared order, as to ``cls``.
+    ValueError for a message with char[] fields (their constructor converts them)."""
+    names = list(cls.fieldnames)
+    if not all(name.isidentifier() for name in names):
+        raise ValueError(f"field names of {cls.msgname} are not identifiers")
+    if "char" in cls.fieldtypes:  # pymavlink's constructor converts char[] to str
+        raise ValueError(f"{cls.msgname} has char[] fields: build it with its constructor")
+    stores = "".join(f"    m.{name} = {name}\n" for name in names)
+    source = (
+        f"def build({', '.join(names)}):\n"
+        "    h = _new(_Header)\n"
+        "    h.mlen = 0\n"
+        "    h.seq = 0\n"
+        "    h.srcSystem = 0\n"
+        "    h.srcComponent = 0\n"
+        "    h.msgId = _msg_id\n"
+        "    h.incompat_flags = 0\n"
+        "    h.compat_flags = 0\n"
+        "    m = _new(_cls)\n"
+        "    m._header = h\n"
+        "    m._payload = None\n"
+        "    m._msgbuf = bytearray()\n"
+        "    m._crc = None\n"
+        "    m._fieldnames = _fieldnames\n"
+        "    m._type = _msgname\n"
+        "    m._signed = False\n"
+        "    m._link_id = None\n"
+        "    m._instances = None\n"
+        "    m._instance_field = _instance_field\n"
+        "    m._instance_offset = _instance_offset\n"
+        f"{stores}"
+        "    return m\n"
+    )
+    namespace: dict[str, object] = {
+        "_new": object.__new__, "_cls": cls, "_Header": _Header, "_msg_id": cls.id,
+        "_fieldnames": cls.fieldnames, "_msgname": cls.msgname,
+        "_instance_field": cls.instance_field, "_instance_offset": cls.instance_offset,
+    }
+    exec(source, namespace)  # trusted: generated from the dialect's field names only
+    build = namespace["build"]
+    assert callable(build)
+    return build  # type: ignore[no-any-return]
 
 
 def _next_magic(buf: bytes, start: int) -> int:
