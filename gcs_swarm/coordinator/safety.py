@@ -130,25 +130,33 @@ def separation_guard(
     pos = np.asarray(pos_m, dtype=float)
     vel = np.array(vel_m_s, dtype=float)
     if len(pos) < 2:
-        return vel, np.empty(0, dtype=np.int64)
+        return vel, _NONE
     pairs = cKDTree(pos).query_pairs(guard_distance_m, output_type="ndarray")
     if len(pairs) == 0:
-        return vel, np.empty(0, dtype=np.int64)
+        return vel, _NONE
     i, j = pairs[:, 0], pairs[:, 1]
     diff = pos[j] - pos[i]
     d = np.linalg.norm(diff, axis=1)
-    keep = d > 0.0
-    i, j, diff, d = i[keep], j[keep], diff[keep], d[keep]
+    if not d.all():  # coincident vehicles have no direction to brake along
+        keep = d > 0.0
+        i, j, diff, d = i[keep], j[keep], diff[keep], d[keep]
     u = diff / d[:, None]  # from i towards j
     allowed = 0.5 * stoppable_speed_m_s(d - stop_distance_m, accel_m_s2, react_s)
+    sides = ((i, u), (j, -u))
+    excesses = [np.maximum(np.einsum("ij,ij->i", vel[k], direction) - allowed, 0.0)
+                for k, direction in sides]
+    if not (excesses[0].any() or excesses[1].any()):
+        return vel, _NONE  # the usual tick: nobody closes in too fast, nothing to change
     delta = np.zeros_like(vel)
     limited = []
-    for k, direction in ((i, u), (j, -u)):
-        approach = np.einsum("ij,ij->i", vel[k], direction)
-        excess = np.maximum(approach - allowed, 0.0)
+    for (k, direction), excess in zip(sides, excesses, strict=True):
         np.add.at(delta, k, -excess[:, None] * direction)
         limited.append(k[excess > 0.0])
     return vel + delta, np.unique(np.concatenate(limited)).astype(np.int64)
+
+
+_NONE = np.empty(0, dtype=np.int64)
+_NONE.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -187,7 +195,10 @@ class SafetyLayer:
             fenced = np.flatnonzero(np.any(np.abs(vel - before) > self._eps, axis=1))
         speed = np.linalg.norm(vel, axis=1)
         clamped = np.flatnonzero(speed > self.max_speed_m_s + self._eps)
-        vel = clamp_speed(vel, self.max_speed_m_s) if len(vel) else vel
+        # rows at or below u_max scale by exactly 1 in clamp_speed: skip it when all are
+        # (not when a speed is NaN: max() is then NaN and the comparison False)
+        if len(vel) and not speed.max() <= self.max_speed_m_s:
+            vel = clamp_speed(vel, self.max_speed_m_s)
         return vel, SafetyReport(sep, fenced, clamped)
 
     def clamp_position(self, target_m: ArrayLike) -> FloatArray:
