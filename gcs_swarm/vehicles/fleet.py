@@ -17,7 +17,7 @@ from .autopilots import strategy_for
 from .autopilots.base import ModeCommand
 from .commands import Command, CommandSender
 from .params import ParamRead, ParamReader
-from .proxy import HEARTBEAT, MAV_TYPE_GCS, VehicleProxy, refresh_enu
+from .proxy import HEARTBEAT, MAV_TYPE_GCS, FrameStack, VehicleProxy, refresh_enu
 
 COMMAND_ACK, PARAM_VALUE = 77, 22
 Outgoing = tuple[int, MAVLinkMessage]
@@ -52,6 +52,7 @@ class Fleet:
         #: system ids answered by two different vehicles (set by the core's path table)
         self.duplicates: set[int] = set()
         self._outbox: list[Outgoing] = []
+        self._frame_stack = FrameStack()
 
     def handle(self, msg: MAVLinkMessage, now_s: float) -> None:
         """Route one decoded message: ACKs, parameter values, vehicle telemetry."""
@@ -112,7 +113,7 @@ class Fleet:
     def refresh_positions(self) -> None:
         """Convert every new position to the mission frame in one batch (see `refresh_enu`);
         call before reading ``pos_enu_m`` of many vehicles."""
-        refresh_enu(self.vehicles.values())
+        refresh_enu(self.vehicles.values(), self._frame_stack)
 
     def poll(self, now_s: float) -> None:
         """Retries and timeouts of commands and parameter reads (queued to the outbox)."""

@@ -10,6 +10,7 @@ seconds (monotonic); nothing here reads a clock.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -331,23 +332,49 @@ class VehicleProxy:
         return self.mode is self.strategy.setpoint_mode
 
 
-def refresh_enu(proxies: Iterable[VehicleProxy]) -> None:
+class FrameStack:
+    """The rotations ENU <- NED (N, 3, 3) and NED origins in ENU (N, 3) of a list of vehicle
+    frames, stacked again only when the list changes (frames change once per vehicle origin,
+    positions every tick)."""
+
+    def __init__(self) -> None:
+        self._frames: list[VehicleFrame] = []
+        self._rot = np.empty((0, 3, 3))
+        self._origin = np.empty((0, 3))
+
+    def of(self, frames: list[VehicleFrame]) -> tuple[FloatArray, FloatArray]:
+        """(rotations, origins) of ``frames``, row k for ``frames[k]``; read-only."""
+        cached = self._frames
+        if len(frames) != len(cached) or not all(map(operator.is_, frames, cached)):
+            self._frames = list(frames)
+            self._rot = np.array([f.rot_enu_from_ned for f in frames]).reshape(-1, 3, 3)
+            self._origin = np.array([f.origin_enu_m for f in frames]).reshape(-1, 3)
+            self._rot.setflags(write=False)
+            self._origin.setflags(write=False)
+        return self._rot, self._origin
+
+
+def refresh_enu(proxies: Iterable[VehicleProxy], stack: FrameStack | None = None) -> None:
     """Fill ``pos_enu_m`` and ``vel_enu_m_s`` of every proxy with a new position in one batched
     conversion (the same affine map as the per-vehicle properties): the control tick reads
-    every vehicle's position, and per-vehicle 3-vector numpy calls cost more than the maths."""
-    stale = [v for v in proxies
-             if v._pos_enu_cache is None and v._local_ned is not None and v.frame is not None]
+    every vehicle's position, and per-vehicle 3-vector numpy calls cost more than the maths.
+    ``stack``: keep one per caller to reuse the stacked frames from one call to the next."""
+    known = [v for v in proxies if v.frame is not None and v._local_ned is not None]
+    stale = [k for k, v in enumerate(known) if v._pos_enu_cache is None]
     if len(stale) < _BATCH_MIN:
         return  # the properties convert on first read
-    frames = [v.frame for v in stale]
-    rot = np.array([f.rot_enu_from_ned for f in frames])  # type: ignore[union-attr]
-    origin = np.array([f.origin_enu_m for f in frames])  # type: ignore[union-attr]
-    ned = np.array([v._local_ned for v in stale], dtype=float)
+    rot_all, origin_all = (stack or FrameStack()).of([v.frame for v in known])  # type: ignore[misc]
+    if len(stale) == len(known):
+        rot, origin = rot_all, origin_all
+    else:
+        rot, origin = rot_all[stale], origin_all[stale]
+    ned = np.array([known[k]._local_ned for k in stale], dtype=float)
     pos = np.einsum("nij,nj->ni", rot, ned[:, :3]) + origin
     vel = np.einsum("nij,nj->ni", rot, ned[:, 3:])
     pos.setflags(write=False)
     vel.setflags(write=False)
-    for v, p, u in zip(stale, pos, vel, strict=True):
+    for k, p, u in zip(stale, pos, vel, strict=True):
+        v = known[k]
         v._pos_enu_cache, v._vel_enu_cache = p, u
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from gcs_swarm.mavlink.codec import message_builder
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 
 from .frames import VehicleFrame, quat_wxyz_from_rotmat
@@ -156,6 +157,10 @@ def encode_setpoint(
     )
 
 
+#: SET_POSITION_TARGET_LOCAL_NED(...) without pymavlink's constructor chain (equal objects)
+_build_position_target = message_builder(mavlink2.MAVLink_set_position_target_local_ned_message)
+
+
 def encode_ned_batch(
     target_systems: list[int],
     target_component: int,
@@ -170,7 +175,7 @@ def encode_ned_batch(
     if not np.all(np.isfinite(vel_ned_m_s)):
         raise ValueError("non-finite velocity setpoint")
     t_ms = int(time_boot_ms) & 0xFFFFFFFF
-    make = mavlink2.MAVLink_set_position_target_local_ned_message
+    make = _build_position_target
     vel = vel_ned_m_s.tolist()
     pos = None if pos_ned_m is None else pos_ned_m.tolist()
     out = []
