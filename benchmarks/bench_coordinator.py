@@ -25,6 +25,7 @@ import asyncio
 import gc
 import math
 import multiprocessing as mp
+import resource
 import socket
 import sys
 import time
@@ -227,11 +228,13 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
         start_wall = time.monotonic() + warmup_s
         end_wall = start_wall + duration_s
         cpu0 = sp0 = None
+        ru0 = resource.getrusage(resource.RUSAGE_SELF)
         next_t = time.monotonic()
         while True:
             wall = time.monotonic()
             if cpu0 is None and wall >= start_wall:
                 cpu0, sp0 = time.process_time(), session.stats.setpoints
+                ru0 = resource.getrusage(resource.RUSAGE_SELF)
                 profiler.start()
             if wall >= end_wall:
                 profiler.stop()
@@ -247,6 +250,7 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
                 next_t = wall
             await asyncio.sleep(max(0.0, next_t - time.monotonic()))
         cpu = time.process_time() - (cpu0 or 0.0)
+        ru1 = resource.getrusage(resource.RUSAGE_SELF)
         setpoints = session.stats.setpoints - (sp0 or 0)
         lost_ph = [sid for sid, p in ph.plans.items() if not p.active]
         # drain what is still in flight, then compare counts
@@ -261,7 +265,10 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
                 "p50_ms": float(np.percentile(arr, 50)),
                 "p99_ms": float(np.percentile(arr, 99)), "max_ms": float(arr.max()),
                 "ticks_hz": len(arr) / duration_s, "sent": float(sent.value), "rx": float(rx),
-                "sp_hz": setpoints / n / duration_s, "dropped": float(len(lost_ph))}
+                "sp_hz": setpoints / n / duration_s, "dropped": float(len(lost_ph)),
+                "user_pct": 100.0 * (ru1.ru_utime - ru0.ru_utime) / duration_s,
+                "sys_pct": 100.0 * (ru1.ru_stime - ru0.ru_stime) / duration_s,
+                "wakeups_hz": (ru1.ru_nvcsw - ru0.ru_nvcsw) / duration_s}
 
     try:
         return asyncio.run(main())
@@ -285,16 +292,17 @@ def main() -> None:
     args = ap.parse_args()
     print(f"coordinator tick at 50 Hz, {args.form} form, {args.duration_s:g} s window, real "
           "loopback UDP from a generator process\n")
-    print("| vehicles | CPU % of one core | tick p50 ms | tick p99 ms | tick max ms | ticks/s "
-          "| setpoints/vehicle/s | telemetry sent | received | lost |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| vehicles | CPU % of one core (user + sys) | tick p50 ms | tick p99 ms | tick max ms "
+          "| ticks/s | setpoints/vehicle/s | telemetry sent | received | lost | wake-ups/s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.counts:
         prof = (None if args.profile is None
                 else args.profile.with_name(f"{args.profile.stem}-{n}{args.profile.suffix}"))
         r = run_one(n, args.form, args.duration_s, args.warmup_s, prof)
-        print(f"| {n} | {r['cpu_pct']:.1f} | {r['p50_ms']:.2f} | {r['p99_ms']:.2f} | "
-              f"{r['max_ms']:.2f} | {r['ticks_hz']:.1f} | {r['sp_hz']:.1f} | {r['sent']:.0f} | "
-              f"{r['rx']:.0f} | {r['sent'] - r['rx']:.0f} |", flush=True)
+        print(f"| {n} | {r['cpu_pct']:.1f} ({r['user_pct']:.1f} + {r['sys_pct']:.1f}) | "
+              f"{r['p50_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} | {r['ticks_hz']:.1f} | "
+              f"{r['sp_hz']:.1f} | {r['sent']:.0f} | {r['rx']:.0f} | {r['sent'] - r['rx']:.0f} | "
+              f"{r['wakeups_hz']:.0f} |", flush=True)
 
 
 if __name__ == "__main__":
