@@ -13,6 +13,7 @@ u_max last, so the final command never exceeds u_max whatever the other stages d
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -131,7 +132,14 @@ def separation_guard(
     vel = np.array(vel_m_s, dtype=float)
     if len(pos) < 2:
         return vel, _NONE
-    pairs = cKDTree(pos).query_pairs(guard_distance_m, output_type="ndarray")
+    # A vehicle's approach speed is at most its speed, so a pair is limited only where half
+    # its stoppable speed is below the fastest command: look no further than that distance
+    # (plus a margin far above rounding); farther pairs would be left as they are anyway.
+    fastest = float(np.sqrt(np.max(np.einsum("ij,ij->i", vel, vel))))
+    reach_m = (stop_distance_m + 2.0 * fastest * react_s + 2.0 * fastest**2 / accel_m_s2
+               + _REACH_MARGIN_M)
+    radius_m = min(guard_distance_m, reach_m) if math.isfinite(reach_m) else guard_distance_m
+    pairs = cKDTree(pos).query_pairs(radius_m, output_type="ndarray")
     if len(pairs) == 0:
         return vel, _NONE
     i, j = pairs[:, 0], pairs[:, 1]
@@ -157,6 +165,9 @@ def separation_guard(
 
 _NONE = np.empty(0, dtype=np.int64)
 _NONE.setflags(write=False)
+#: see `separation_guard`: 1 um, where the allowed speed grows by ~1e-6 m/s, far above the
+#: ~1e-16 m/s its floating-point evaluation can be off by
+_REACH_MARGIN_M = 1e-6
 
 
 @dataclass(frozen=True)

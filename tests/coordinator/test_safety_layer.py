@@ -101,3 +101,45 @@ def test_every_command_is_clamped_to_u_max() -> None:
     vel, report = layer.apply(pos, rng.normal(0, 10, size=(200, 3)))
     assert np.linalg.norm(vel, axis=1).max() <= 3.5 + 1e-9
     assert report.speed_clamped.size > 100
+
+
+def _guard_every_pair(pos: np.ndarray, vel: np.ndarray, stop_m: float,
+                      guard_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The separation guard written out over every pair closer than the guard distance (the
+    rule in `separation_guard`'s docstring, without its shortcuts)."""
+    out = vel.copy()
+    limited = set()
+    for a in range(len(pos)):
+        for b in range(a + 1, len(pos)):
+            diff = pos[b] - pos[a]
+            d = float(np.linalg.norm(diff))
+            if d > guard_m or d == 0.0:
+                continue
+            u = diff / d
+            allowed = 0.5 * float(stoppable_speed_m_s(d - stop_m))
+            for k, direction in ((a, u), (b, -u)):
+                excess = max(float(vel[k] @ direction) - allowed, 0.0)
+                if excess > 0.0:
+                    out[k] -= excess * direction
+                    limited.add(k)
+    return out, np.array(sorted(limited), dtype=np.int64)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_separation_guard_equals_the_rule_applied_to_every_pair(seed: int) -> None:
+    """Swarms from sparse to crowded, slow to fast (the guard's shortcuts: looking only as far
+    as the fastest command can matter, returning early when nothing is limited, must not
+    change what it does)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 60))
+    side_m = float(rng.choice([2.0, 8.0, 30.0]))
+    pos = rng.uniform(0.0, side_m, (n, 3))
+    if seed % 5 == 0:
+        pos[1] = pos[0]  # coincident vehicles
+    speed_m_s = float(rng.choice([0.05, 0.5, 3.0]))
+    vel = rng.normal(0.0, speed_m_s, (n, 3))
+    stop_m, guard_m = 0.75, 3.9
+    got, limited = separation_guard(pos, vel, stop_m, guard_m)
+    want, want_limited = _guard_every_pair(pos, vel, stop_m, guard_m)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)  # summation order only
+    assert list(limited) == list(want_limited)
