@@ -7,9 +7,9 @@ A generator process sends each vehicle's telemetry from its own source port (sys
 SYS_STATUS and EXTENDED_SYS_STATE 2 Hz, HEARTBEAT and BATTERY_STATUS 1 Hz, GPS_GLOBAL_ORIGIN
 0.5 Hz; with ``--form attitude``: LOCAL_POSITION_NED and ATTITUDE_QUATERNION at 50 Hz), each
 vehicle armed, in the air and in OFFBOARD. The coordinator process is `fly`'s: the same
-`FlyApp` links (udpin, real `FrameParser` with its wanted ids, routing by source address),
-the same `CoordinatorSession`, put straight into the RUN phase (MAVLink start-up is not what is
-measured), ticked at 50 Hz on the monotonic clock.
+`FlyApp` (udpin transport, `CoordinatorCore` with its parsers, wanted ids and path table,
+the same `CoordinatorSession`), put straight into the RUN phase (MAVLink start-up is not what
+is measured), its timer run at 50 Hz on the monotonic clock as `fly` runs it.
 
 Measured over the window: CPU of the coordinator process (time.process_time: socket reads,
 parsing, the session's state updates, partition, control law, safety layer, encoding and
@@ -223,13 +223,12 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
         ph = session.phases
         ph.plans = {sid: VehiclePlan(sid, entered_setpoint_mode=True) for sid in fleet.vehicles}
         ph.phase, ph.run_start_s = Phase.RUN, clock.now_s()
-        period = 1.0 / session.tick_rate_hz
+        core = app.core
         ticks: list[float] = []
         start_wall = time.monotonic() + warmup_s
         end_wall = start_wall + duration_s
         cpu0 = sp0 = None
         ru0 = resource.getrusage(resource.RUSAGE_SELF)
-        next_t = time.monotonic()
         while True:
             wall = time.monotonic()
             if cpu0 is None and wall >= start_wall:
@@ -239,16 +238,18 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
             if wall >= end_wall:
                 profiler.stop()
                 break
-            t0 = time.perf_counter()
-            app.core.handle_timer(clock.now_s())
-            app.flush()
-            dt = time.perf_counter() - t0
-            if cpu0 is not None:
-                ticks.append(dt)
-            next_t += period
-            if next_t < wall - period:
-                next_t = wall
-            await asyncio.sleep(max(0.0, next_t - time.monotonic()))
+            # as FlyApp._free: run the core's timer when the clock reaches it, then send
+            now, due = clock.now_s(), core.next_timer()
+            if due is not None and now >= due:
+                t0 = time.perf_counter()
+                core.handle_timer(now)
+                app.flush()
+                dt = time.perf_counter() - t0
+                if cpu0 is not None:
+                    ticks.append(dt)
+                continue
+            wait = clock.wall_s(due - now) if due is not None else 0.5
+            await asyncio.sleep(min(max(wait, 0.0), 0.5))
         cpu = time.process_time() - (cpu0 or 0.0)
         ru1 = resource.getrusage(resource.RUSAGE_SELF)
         setpoints = session.stats.setpoints - (sp0 or 0)
