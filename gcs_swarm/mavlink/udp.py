@@ -64,16 +64,20 @@ class DatagramSocket:
     def _read_ready(self) -> None:
         recvfrom = self._sock.recvfrom
         handler = self._on_datagram
-        for _ in range(MAX_BATCH):
-            try:
-                data, addr = recvfrom(_RECV_BYTES)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                # e.g. ECONNREFUSED from an earlier send to a closed port (ICMP): not fatal
-                continue
-            self.rx_datagrams += 1
-            handler(data, addr[:2])
+        received = 0
+        try:
+            for _ in range(MAX_BATCH):
+                try:
+                    data, addr = recvfrom(_RECV_BYTES)
+                except (BlockingIOError, InterruptedError):
+                    return
+                except OSError:
+                    # e.g. ECONNREFUSED from an earlier send to a closed port (ICMP): not fatal
+                    continue
+                received += 1
+                handler(data, addr[:2])
+        finally:
+            self.rx_datagrams += received
 
     def sendto(self, data: bytes, addr: Address) -> None:
         """Send one datagram without blocking (dropped and counted if the buffer is full)."""

@@ -133,19 +133,19 @@ class VehicleProxy:
         header = msg.get_header()
         if header.srcSystem != self.system_id:
             return
-        msg_id = msg.get_msgId()
-        if msg_id == HEARTBEAT:
-            if header.srcComponent != self.component_id or msg.type == MAV_TYPE_GCS:
-                return  # only the autopilot's heartbeat carries mode/armed (MAVSDK rule)
-            self._on_heartbeat(msg, now_s)
-            self.status_seq += 1
-        elif msg_id == LOCAL_POSITION_NED:
+        msg_id = header.msgId
+        if msg_id == LOCAL_POSITION_NED:
             # the hot path (30-50 Hz per vehicle): store the floats, build arrays on use
             self._local_ned = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
             self._pos_ned_cache = self._vel_ned_cache = None
             self._pos_enu_cache = self._vel_enu_cache = None
             self.position_time_s = now_s
             self.position_boot_ms = int(msg.time_boot_ms)
+        elif msg_id == HEARTBEAT:
+            if header.srcComponent != self.component_id or msg.type == MAV_TYPE_GCS:
+                return  # only the autopilot's heartbeat carries mode/armed (MAVSDK rule)
+            self._on_heartbeat(msg, now_s)
+            self.status_seq += 1
         elif msg_id == ATTITUDE_QUATERNION:
             self.quat_ned_frd_wxyz = np.array([msg.q1, msg.q2, msg.q3, msg.q4], dtype=float)
             self.attitude_time_s = now_s
