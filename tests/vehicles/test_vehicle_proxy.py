@@ -10,7 +10,7 @@ from gcs_swarm.mavlink.dialect import mavlink2
 from gcs_swarm.mission.domain import Origin
 from gcs_swarm.vehicles.autopilots import FlightMode, PX4Strategy
 from gcs_swarm.vehicles.frames import VehicleFrame
-from gcs_swarm.vehicles.proxy import VehicleProxy, refresh_enu
+from gcs_swarm.vehicles.proxy import FrameStack, VehicleProxy, refresh_enu
 
 MISSION = Origin(47.397742, 8.545594, 488.0)
 HOLD, OFFBOARD = 50593792, 393216
@@ -117,3 +117,32 @@ def test_fleet_wide_batch_conversion_gives_each_vehicles_own_mission_frame_posit
     refresh_enu(batch)
     np.testing.assert_allclose(p.pos_enu_m, target, atol=1e-5)  # float32 on the wire
     np.testing.assert_allclose(p.vel_ned_m_s, [0.0, 1.0, 0.0])
+
+
+def test_batch_conversion_with_a_kept_frame_stack_follows_a_vehicle_whose_origin_moves() -> None:
+    """The stacked frames are reused from tick to tick; a vehicle that reports a new
+    GPS_GLOBAL_ORIGIN (an EKF reset) gets a new frame, and the next batch must use it, for
+    every vehicle or only the ones with a new position."""
+    stack = FrameStack()
+    fleet = []
+    for k in range(8):
+        p = _proxy(k + 1)
+        p.handle(gps_origin(k + 1, MISSION.lat_deg, MISSION.lon_deg + 1e-4 * k, 488.0), 0.0)
+        p.handle(local_position(k + 1, (1.0, 2.0, -3.0)), 0.1)
+        fleet.append(p)
+    refresh_enu(fleet, stack)
+    moved = fleet[2]
+    before = moved.pos_enu_m.copy()
+    moved.handle(gps_origin(3, MISSION.lat_deg + 1e-4, MISSION.lon_deg + 2e-4, 490.0), 0.2)
+    for p in fleet[:6]:  # new positions for some vehicles only: the batch takes a subset
+        p.handle(local_position(p.system_id, (1.0, 2.0, -3.0)), 0.3)
+    refresh_enu(fleet, stack)
+    assert moved._pos_enu_cache is not None
+    np.testing.assert_allclose(moved.pos_enu_m, moved.frame.pos_enu_from_ned([1.0, 2.0, -3.0]),
+                               atol=1e-9)
+    # 1e-4 deg of latitude is ~11 m north and the origin 2 m higher: the position moved too
+    assert moved.pos_enu_m[1] - before[1] == pytest.approx(11.1, abs=0.2)
+    assert moved.pos_enu_m[2] - before[2] == pytest.approx(2.0, abs=0.01)
+    for p in fleet:
+        np.testing.assert_allclose(p.pos_enu_m, p.frame.pos_enu_from_ned([1.0, 2.0, -3.0]),
+                                   atol=1e-9)
