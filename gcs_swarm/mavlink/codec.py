@@ -122,6 +122,29 @@ class FrameParser:
 
     def feed_datagram(self, data: bytes) -> list[Frame]:
         """Parse one UDP datagram: whole packets only; a truncated tail is dropped."""
+        n = len(data)
+        if (n >= _HEADER_V2 + 2 and data[0] == _MAGIC_V2 and data[2] == 0
+                and n == data[1] + _HEADER_V2 + 2 and self._verifier is None):
+            # what PX4 and sim-bridge send: one unsigned MAVLink 2 packet per datagram, the
+            # same checks as `_parse` without its loop (anything else goes the long way)
+            _, plen, _, cflags, seq, sys_id, comp_id, id_lo, id_hi = _H2.unpack_from(data)
+            msg_id = id_lo | (id_hi << 16)
+            extra = _CRC_EXTRA.get(msg_id)
+            wanted = self._wanted
+            if extra is not None and (wanted is None or msg_id in wanted):
+                end = _HEADER_V2 + plen
+                crc = _crc16_update(extra, _crc16_update(data[1:end], 0xFFFF))
+                if crc == data[end] | (data[end + 1] << 8):
+                    try:
+                        msg = _DECODERS[msg_id](data, _HEADER_V2, plen, seq, sys_id, comp_id,
+                                                0, cflags, False)
+                    except (MAVError, struct.error, TypeError, ValueError):
+                        pass  # counted by the long way
+                    else:
+                        stats = self.stats
+                        stats.frames += 1
+                        stats.decoded += 1
+                        return [Frame(data, msg_id, sys_id, comp_id, seq, False, msg)]
         out: list[Frame] = []
         used = self._parse(data, out, datagram=True)
         if used < len(data):
