@@ -13,9 +13,12 @@ is measured), its timer run at 50 Hz on the monotonic clock as `fly` runs it.
 
 Measured over the window: CPU of the coordinator process (time.process_time: socket reads,
 parsing, the session's state updates, partition, control law, safety layer, encoding and
-sending) as a share of one core; tick time (phase step + partition + control + encode + send)
-p50/p99; telemetry lost = datagrams the generator sent minus those the coordinator's sockets
-received; setpoints per vehicle per second.
+sending) as a share of one core, and its user / system split (getrusage); tick time (phase
+step + partition + control + encode + send) p50/p99; telemetry lost = datagrams the generator
+sent minus those the coordinator's sockets received; setpoints per vehicle per second;
+wake-ups per second (voluntary context switches: the event loop going back to sleep).
+A loaded machine shows up as fewer than 50 ticks/s and telemetry lost: such a run measures
+the machine, not the coordinator.
 """
 
 from __future__ import annotations
