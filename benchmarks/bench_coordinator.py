@@ -7,15 +7,18 @@ A generator process sends each vehicle's telemetry from its own source port (sys
 SYS_STATUS and EXTENDED_SYS_STATE 2 Hz, HEARTBEAT and BATTERY_STATUS 1 Hz, GPS_GLOBAL_ORIGIN
 0.5 Hz; with ``--form attitude``: LOCAL_POSITION_NED and ATTITUDE_QUATERNION at 50 Hz), each
 vehicle armed, in the air and in OFFBOARD. The coordinator process is `fly`'s: the same
-`FlyApp` links (udpin, real `FrameParser` with its wanted ids, routing by source address),
-the same `CoordinatorSession`, put straight into the RUN phase (MAVLink start-up is not what is
-measured), ticked at 50 Hz on the monotonic clock.
+`FlyApp` (udpin transport, `CoordinatorCore` with its parsers, wanted ids and path table,
+the same `CoordinatorSession`), put straight into the RUN phase (MAVLink start-up is not what
+is measured), its timer run at 50 Hz on the monotonic clock as `fly` runs it.
 
 Measured over the window: CPU of the coordinator process (time.process_time: socket reads,
 parsing, the session's state updates, partition, control law, safety layer, encoding and
-sending) as a share of one core; tick time (phase step + partition + control + encode + send)
-p50/p99; telemetry lost = datagrams the generator sent minus those the coordinator's sockets
-received; setpoints per vehicle per second.
+sending) as a share of one core, and its user / system split (getrusage); tick time (phase
+step + partition + control + encode + send) p50/p99; telemetry lost = datagrams the generator
+sent minus those the coordinator's sockets received; setpoints per vehicle per second;
+wake-ups per second (voluntary context switches: the event loop going back to sleep).
+A loaded machine shows up as fewer than 50 ticks/s and telemetry lost: such a run measures
+the machine, not the coordinator.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import asyncio
 import gc
 import math
 import multiprocessing as mp
+import resource
 import socket
 import sys
 import time
@@ -222,31 +226,35 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
         ph = session.phases
         ph.plans = {sid: VehiclePlan(sid, entered_setpoint_mode=True) for sid in fleet.vehicles}
         ph.phase, ph.run_start_s = Phase.RUN, clock.now_s()
-        period = 1.0 / session.tick_rate_hz
+        core = app.core
         ticks: list[float] = []
         start_wall = time.monotonic() + warmup_s
         end_wall = start_wall + duration_s
         cpu0 = sp0 = None
-        next_t = time.monotonic()
+        ru0 = resource.getrusage(resource.RUSAGE_SELF)
         while True:
             wall = time.monotonic()
             if cpu0 is None and wall >= start_wall:
                 cpu0, sp0 = time.process_time(), session.stats.setpoints
+                ru0 = resource.getrusage(resource.RUSAGE_SELF)
                 profiler.start()
             if wall >= end_wall:
                 profiler.stop()
                 break
-            t0 = time.perf_counter()
-            app.core.handle_timer(clock.now_s())
-            app.flush()
-            dt = time.perf_counter() - t0
-            if cpu0 is not None:
-                ticks.append(dt)
-            next_t += period
-            if next_t < wall - period:
-                next_t = wall
-            await asyncio.sleep(max(0.0, next_t - time.monotonic()))
+            # as FlyApp._free: run the core's timer when the clock reaches it, then send
+            now, due = clock.now_s(), core.next_timer()
+            if due is not None and now >= due:
+                t0 = time.perf_counter()
+                core.handle_timer(now)
+                app.flush()
+                dt = time.perf_counter() - t0
+                if cpu0 is not None:
+                    ticks.append(dt)
+                continue
+            wait = clock.wall_s(due - now) if due is not None else 0.5
+            await asyncio.sleep(min(max(wait, 0.0), 0.5))
         cpu = time.process_time() - (cpu0 or 0.0)
+        ru1 = resource.getrusage(resource.RUSAGE_SELF)
         setpoints = session.stats.setpoints - (sp0 or 0)
         lost_ph = [sid for sid, p in ph.plans.items() if not p.active]
         # drain what is still in flight, then compare counts
@@ -261,7 +269,10 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
                 "p50_ms": float(np.percentile(arr, 50)),
                 "p99_ms": float(np.percentile(arr, 99)), "max_ms": float(arr.max()),
                 "ticks_hz": len(arr) / duration_s, "sent": float(sent.value), "rx": float(rx),
-                "sp_hz": setpoints / n / duration_s, "dropped": float(len(lost_ph))}
+                "sp_hz": setpoints / n / duration_s, "dropped": float(len(lost_ph)),
+                "user_pct": 100.0 * (ru1.ru_utime - ru0.ru_utime) / duration_s,
+                "sys_pct": 100.0 * (ru1.ru_stime - ru0.ru_stime) / duration_s,
+                "wakeups_hz": (ru1.ru_nvcsw - ru0.ru_nvcsw) / duration_s}
 
     try:
         return asyncio.run(main())
@@ -285,16 +296,17 @@ def main() -> None:
     args = ap.parse_args()
     print(f"coordinator tick at 50 Hz, {args.form} form, {args.duration_s:g} s window, real "
           "loopback UDP from a generator process\n")
-    print("| vehicles | CPU % of one core | tick p50 ms | tick p99 ms | tick max ms | ticks/s "
-          "| setpoints/vehicle/s | telemetry sent | received | lost |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| vehicles | CPU % of one core (user + sys) | tick p50 ms | tick p99 ms | tick max ms "
+          "| ticks/s | setpoints/vehicle/s | telemetry sent | received | lost | wake-ups/s |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.counts:
         prof = (None if args.profile is None
                 else args.profile.with_name(f"{args.profile.stem}-{n}{args.profile.suffix}"))
         r = run_one(n, args.form, args.duration_s, args.warmup_s, prof)
-        print(f"| {n} | {r['cpu_pct']:.1f} | {r['p50_ms']:.2f} | {r['p99_ms']:.2f} | "
-              f"{r['max_ms']:.2f} | {r['ticks_hz']:.1f} | {r['sp_hz']:.1f} | {r['sent']:.0f} | "
-              f"{r['rx']:.0f} | {r['sent'] - r['rx']:.0f} |", flush=True)
+        print(f"| {n} | {r['cpu_pct']:.1f} ({r['user_pct']:.1f} + {r['sys_pct']:.1f}) | "
+              f"{r['p50_ms']:.2f} | {r['p99_ms']:.2f} | {r['max_ms']:.2f} | {r['ticks_hz']:.1f} | "
+              f"{r['sp_hz']:.1f} | {r['sent']:.0f} | {r['rx']:.0f} | {r['sent'] - r['rx']:.0f} | "
+              f"{r['wakeups_hz']:.0f} |", flush=True)
 
 
 if __name__ == "__main__":

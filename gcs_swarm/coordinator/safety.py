@@ -13,6 +13,7 @@ u_max last, so the final command never exceeds u_max whatever the other stages d
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -130,25 +131,43 @@ def separation_guard(
     pos = np.asarray(pos_m, dtype=float)
     vel = np.array(vel_m_s, dtype=float)
     if len(pos) < 2:
-        return vel, np.empty(0, dtype=np.int64)
-    pairs = cKDTree(pos).query_pairs(guard_distance_m, output_type="ndarray")
+        return vel, _NONE
+    # A vehicle's approach speed is at most its speed, so a pair is limited only where half
+    # its stoppable speed is below the fastest command: look no further than that distance
+    # (plus a margin far above rounding); farther pairs would be left as they are anyway.
+    fastest = float(np.sqrt(np.max(np.einsum("ij,ij->i", vel, vel))))
+    reach_m = (stop_distance_m + 2.0 * fastest * react_s + 2.0 * fastest**2 / accel_m_s2
+               + _REACH_MARGIN_M)
+    radius_m = min(guard_distance_m, reach_m) if math.isfinite(reach_m) else guard_distance_m
+    pairs = cKDTree(pos).query_pairs(radius_m, output_type="ndarray")
     if len(pairs) == 0:
-        return vel, np.empty(0, dtype=np.int64)
+        return vel, _NONE
     i, j = pairs[:, 0], pairs[:, 1]
     diff = pos[j] - pos[i]
     d = np.linalg.norm(diff, axis=1)
-    keep = d > 0.0
-    i, j, diff, d = i[keep], j[keep], diff[keep], d[keep]
+    if not d.all():  # coincident vehicles have no direction to brake along
+        keep = d > 0.0
+        i, j, diff, d = i[keep], j[keep], diff[keep], d[keep]
     u = diff / d[:, None]  # from i towards j
     allowed = 0.5 * stoppable_speed_m_s(d - stop_distance_m, accel_m_s2, react_s)
+    sides = ((i, u), (j, -u))
+    excesses = [np.maximum(np.einsum("ij,ij->i", vel[k], direction) - allowed, 0.0)
+                for k, direction in sides]
+    if not (excesses[0].any() or excesses[1].any()):
+        return vel, _NONE  # the usual tick: nobody closes in too fast, nothing to change
     delta = np.zeros_like(vel)
     limited = []
-    for k, direction in ((i, u), (j, -u)):
-        approach = np.einsum("ij,ij->i", vel[k], direction)
-        excess = np.maximum(approach - allowed, 0.0)
+    for (k, direction), excess in zip(sides, excesses, strict=True):
         np.add.at(delta, k, -excess[:, None] * direction)
         limited.append(k[excess > 0.0])
     return vel + delta, np.unique(np.concatenate(limited)).astype(np.int64)
+
+
+_NONE = np.empty(0, dtype=np.int64)
+_NONE.setflags(write=False)
+#: see `separation_guard`: 1 um, where the allowed speed grows by ~1e-6 m/s, far above the
+#: ~1e-16 m/s its floating-point evaluation can be off by
+_REACH_MARGIN_M = 1e-6
 
 
 @dataclass(frozen=True)
@@ -187,7 +206,10 @@ class SafetyLayer:
             fenced = np.flatnonzero(np.any(np.abs(vel - before) > self._eps, axis=1))
         speed = np.linalg.norm(vel, axis=1)
         clamped = np.flatnonzero(speed > self.max_speed_m_s + self._eps)
-        vel = clamp_speed(vel, self.max_speed_m_s) if len(vel) else vel
+        # rows at or below u_max scale by exactly 1 in clamp_speed: skip it when all are
+        # (not when a speed is NaN: max() is then NaN and the comparison False)
+        if len(vel) and not speed.max() <= self.max_speed_m_s:
+            vel = clamp_speed(vel, self.max_speed_m_s)
         return vel, SafetyReport(sep, fenced, clamped)
 
     def clamp_position(self, target_m: ArrayLike) -> FloatArray:
