@@ -33,6 +33,8 @@ from gcs_swarm.vehicles.params import ParamRead
 from gcs_swarm.vehicles.proxy import LANDED_ON_GROUND, VehicleProxy
 
 MAV_PARAM_TYPE_INT32 = 6
+#: a disarm accepted but not shown by the vehicle's 1 Hz HEARTBEAT this long after is resent
+DISARM_CONFIRM_S = 2.5
 PILOT_MODES = frozenset(
     {FlightMode.MANUAL, FlightMode.ALTCTL, FlightMode.POSCTL, FlightMode.ACRO,
      FlightMode.STABILIZED}
@@ -554,6 +556,14 @@ class MissionPhases:
                 busy = True
             elif plan.end_cmd.label in ("land", "rtl") and v.armed:
                 busy = True  # wait for touchdown and auto-disarm
+            elif plan.end_cmd.label == "disarm" and v.armed:
+                # accepted, not yet shown by a HEARTBEAT: wait for it; a vehicle that got
+                # into the air meanwhile (stopped in take-off) is landed instead, and a disarm
+                # the HEARTBEAT never confirms is sent again
+                busy = True
+                done_s = plan.end_cmd.finished_s or now_s
+                if v.in_air or now_s - done_s > DISARM_CONFIRM_S:
+                    plan.end_cmd = None
         if busy and now_s - self.phase_since_s < self.config.end_timeout_s:
             return
         if busy:
