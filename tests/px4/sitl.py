@@ -16,7 +16,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 ROOT = Path(__file__).parents[2]
@@ -100,18 +100,18 @@ class Netns:
         PID)."""
         return ["nsenter", "-t", str(self.pid), "-n", "-m", f"--wd={cwd}", "--", *argv]
 
-    def popen(self, argv: Sequence[str], **kw: object) -> subprocess.Popen[str]:
-        """Start ``argv`` inside the namespace (text pipes for stdout/stderr unless given);
-        it is killed by :meth:`close`."""
+    def popen(self, argv: Sequence[str], cwd: Path = ROOT, **kw: object) -> subprocess.Popen[str]:
+        """Start ``argv`` inside the namespace in ``cwd`` (text pipes for stdout/stderr unless
+        given); it is killed by :meth:`close`."""
         kw.setdefault("stdout", subprocess.PIPE)
         kw.setdefault("stderr", subprocess.PIPE)
-        proc = subprocess.Popen(self.argv(argv), text=True, **kw)  # type: ignore[call-overload]
+        proc = subprocess.Popen(self.argv(argv, cwd), text=True, **kw)  # type: ignore[call-overload]
         self.procs.append(proc)
         return proc
 
-    def python(self, *args: str, **kw: object) -> subprocess.Popen[str]:
+    def python(self, *args: str, cwd: Path = ROOT, **kw: object) -> subprocess.Popen[str]:
         """This interpreter with ``args`` inside the namespace."""
-        return self.popen([sys.executable, *args], **kw)
+        return self.popen([sys.executable, *args], cwd, **kw)
 
     # -- PX4 -------------------------------------------------------------------------------------
     def start_px4(self, sitl: Path, count: int, *, spacing_m: float = 0.0,
@@ -206,3 +206,30 @@ def wait_ready_lines(proc: subprocess.Popen[str], count: int, timeout_s: float =
         raise TimeoutError("sim-bridge not ready")
 
 
+
+
+def fly_argv(mission: Path, out: Path, urls: Sequence[str], *extra: str) -> list[str]:
+    """`gcs-swarm fly MISSION --out OUT --connect URL...` with an unbuffered event log."""
+    connect = [arg for url in urls for arg in ("--connect", url)]
+    return [sys.executable, "-u", "-c", "import sys; from gcs_swarm.cli import main; "
+            "sys.exit(main())", "fly", str(mission), "--out", str(out), *connect, *extra]
+
+
+def px4_urls(count: int) -> list[str]:
+    """The coordinator side of PX4 SITL's API links of instances 0..count-1."""
+    return [f"udpin://0.0.0.0:{14540 + min(i, 9)}" for i in range(min(count, 10))]
+
+
+def read_events(proc: subprocess.Popen[str], pred: Callable[[str], bool],
+                timeout_s: float, lines: list[str]) -> str:
+    """Read ``proc``'s stdout into ``lines`` until a line satisfies ``pred`` (returned)."""
+    assert proc.stdout is not None
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line.rstrip())
+        if pred(line):
+            return line
+    raise AssertionError("not seen; output:\n" + "\n".join(lines[-40:]))
