@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from sim_bridge.autopilot.battery import Battery, BatteryWarning
 from sim_bridge.autopilot.commands import CommandHandler
+from sim_bridge.autopilot.estimator import EstimateError, NoiseSpec
 from sim_bridge.autopilot.failsafe import Action, Conditions, Failsafe
 from sim_bridge.autopilot.failures import Failure, FailureKind
 from sim_bridge.autopilot.frames import (
@@ -65,11 +66,16 @@ TAKEOFF_DETECT_S = 0.1
 #: touchdown, as observed on SITL).
 LAND_DETECT_S = 0.15
 _MAX_DT_S = 0.1
+#: PX4 v1.16 SIH's log shows the offboard-loss failsafe 1.1 s after the last setpoint with
+#: COM_OF_LOSS_T = 1 s (commander's update period on top of the timeout; reference section 5)
+OFFBOARD_LOSS_LATENCY_S = 0.1
 
 _AUTO_STATES = frozenset(
     {NavState.AUTO_LOITER, NavState.AUTO_TAKEOFF, NavState.AUTO_LAND, NavState.AUTO_RTL,
      NavState.DESCEND}
 )
+#: nav states whose targets come from the navigator (POSCTL only as the offboard-loss fallback)
+_NAVIGATOR_STATES = _AUTO_STATES | {NavState.POSCTL}
 _UNAVAILABLE = frozenset(
     {NavState.AUTO_MISSION, NavState.AUTO_FOLLOW_TARGET, NavState.AUTO_PRECLAND, NavState.ORBIT,
      NavState.DESCEND, NavState.TERMINATION}
@@ -121,6 +127,7 @@ class Autopilot:
         boot_s: float = 0.0,
         ekf_warmup_s: float = 3.0,
         use_sliding_mode: bool = False,
+        noise: NoiseSpec | None = None,
     ) -> None:
         self.identity = identity
         self.system_id = identity.system_id
@@ -144,6 +151,9 @@ class Autopilot:
         self.navigator = Navigator(self.params)
         self.failsafe = Failsafe(self.params)
         self.commands = CommandHandler(self)
+        #: EKF-like estimate error (seeded from ``rng``); reported = truth + error
+        self.estimate_error = EstimateError(rng, NoiseSpec() if noise is None else noise)
+        self._truth_ned_m: Vec3 = (0.0, 0.0, 0.0)
         # Link settings read by the endpoint.
         self.link_silent = False
         self.link_loss_fraction = 0.0
@@ -172,6 +182,10 @@ class Autopilot:
         self._ground_since_s: float | None = None
         self._landed_since_s = boot_s
         self._taken_off_since_arming = False
+        #: take-off from the ground after arming (PX4 TakeoffHandling): spool-up, then ramp
+        self._takeoff_ramp = False
+        self._takeoff_up_m = NAN  # world ENU z of the ramped take-off carrot
+        self._rampup_start_s = NAN  # when a climb was first asked for after spool-up
         self.setpoint: OffboardSetpoint | None = None
         self.setpoint_s = -math.inf
         self._gcs_last_s: float | None = None
@@ -251,6 +265,10 @@ class Autopilot:
         if state in NEEDS_MANUAL_CONTROL or state in _UNAVAILABLE:
             return False
         if state == NavState.OFFBOARD:
+            if not self._armed and self.landed:
+                # PX4 v1.16 SIH (measured): accepted on the ground while disarmed with no
+                # setpoint stream at all; arming then needs the signal (_arming_denied_reason)
+                return True
             if not self.offboard_signal_ok(now_s):
                 return False
             sp = self.setpoint
@@ -275,7 +293,9 @@ class Autopilot:
 
     def _set_user_mode(self, state: NavState) -> None:
         self.user_mode = state
-        if state not in PREVENTS_ARMING and state != NavState.OFFBOARD:
+        # PX4 _nav_state_after_disarming: the last user mode that does not prevent arming,
+        # Offboard included (measured: Offboard -> Land -> disarmed shows Offboard again)
+        if state not in PREVENTS_ARMING:
             self._mode_after_disarm = state
 
     def _apply_nav_state(self, now_s: float, force_restart: bool = False) -> None:
@@ -313,6 +333,9 @@ class Autopilot:
         self._arm_time_s = now_s
         self._landed_since_s = now_s
         self._taken_off_since_arming = False
+        self._takeoff_ramp = self.landed
+        self._takeoff_up_m = NAN
+        self._rampup_start_s = NAN
         if self.ekf_valid:
             self._set_home_here()
         self.queue_text(M.MAV_SEVERITY_INFO, "Armed by external command")
@@ -324,6 +347,8 @@ class Autopilot:
             return "no valid position estimate"
         if self.user_mode in PREVENTS_ARMING:
             return f"{MODE_LABELS[self.user_mode]} mode prevents arming"
+        if self.user_mode == NavState.OFFBOARD and not self.offboard_signal_ok(now_s):
+            return "no offboard signal"
         if not self.mode_can_run(self.user_mode, now_s):
             if self.user_mode == NavState.OFFBOARD:
                 return "no offboard signal"
@@ -420,6 +445,7 @@ class Autopilot:
         if self._link_silent_request is not None:
             self.link_silent = self._link_silent_request or self.killed or self.shut_down
             self._link_silent_request = None
+        self.estimate_error.step(dt)
         self._read_state(state, i)
         if self.killed or self.shut_down:
             self._motors_on = False
@@ -452,7 +478,10 @@ class Autopilot:
         vel = state.vel_enu_m_s[i].tolist()
         q = state.quat_wxyz[i].tolist()
         omega = state.omega_body_rad_s[i].tolist()
-        st.pos_ned_m = ned_from_enu(self.spawn_enu_m, (pos[0], pos[1], pos[2]))
+        truth = ned_from_enu(self.spawn_enu_m, (pos[0], pos[1], pos[2]))
+        self._truth_ned_m = truth
+        err = self.estimate_error.ned_m
+        st.pos_ned_m = (truth[0] + err[0], truth[1] + err[1], truth[2] + err[2])
         st.vel_ned_m_s = swap_ned_enu((vel[0], vel[1], vel[2]))
         try:
             st.q_ned_frd = quat_ned_frd_from_enu_flu((q[0], q[1], q[2], q[3]))
@@ -494,7 +523,7 @@ class Autopilot:
 
     def _step_land_detector(self, now_s: float) -> None:
         if self.landed:
-            if self._armed and self._motors_on and not self._on_ground:
+            if self._armed and self._motors_on and (not self._on_ground or self.taking_off()):
                 if self._air_since_s is None:
                     self._air_since_s = now_s
                 elif now_s - self._air_since_s >= TAKEOFF_DETECT_S:
@@ -504,7 +533,7 @@ class Autopilot:
                     self.queue_text(M.MAV_SEVERITY_INFO, "Takeoff detected")
             else:
                 self._air_since_s = None
-        elif self._on_ground:
+        elif self._on_ground and not self.taking_off():
             if self._ground_since_s is None:
                 self._ground_since_s = now_s
             elif now_s - self._ground_since_s >= LAND_DETECT_S:
@@ -536,7 +565,7 @@ class Autopilot:
             armed=self._armed,
             in_air=not self.landed,
             user_mode=self.user_mode,
-            offboard_signal_lost=not self.offboard_signal_ok(now_s),
+            offboard_signal_lost=not self.offboard_signal_ok(now_s - OFFBOARD_LOSS_LATENCY_S),
             gcs_lost=self._gcs_lost,
             battery_warning=self.battery.warning,
             geofence_breached=self._geofence_breached,
@@ -563,8 +592,9 @@ class Autopilot:
         self._motors_on = True
         if self.nav_state == NavState.OFFBOARD and self.setpoint is not None:
             self._output_setpoint(self.setpoint)
+            self._limit_takeoff(now_s, dt)
             return
-        if self.nav_state in _AUTO_STATES:
+        if self.nav_state in _NAVIGATOR_STATES:
             event = self.navigator.step(st.pos_ned_m, self.home_ned_m, self.landed, dt)
             if event == NavEvent.TAKEOFF_DONE:
                 goal = self.navigator.goal
@@ -577,8 +607,63 @@ class Autopilot:
             else:
                 self._output_trajectory(nav.pos_ned_m, nav.vel_ned_m_s, (NAN, NAN, NAN),
                                         nav.yaw_ned_rad, NAN)
+                self._limit_takeoff(now_s, dt)
             return
         self._output_idle()
+
+    def _limit_takeoff(self, now_s: float, dt: float) -> None:
+        """PX4's take-off from the ground (mc_pos_control TakeoffHandling): after arming the
+        motors spool up for COM_SPOOLUP_TIME (no lift); once a climb is asked for, the upward
+        speed limit ramps over MPC_TKO_RAMP_T from -g / MPC_Z_VEL_P_ACC (so the vehicle lifts
+        off part-way through) to MPC_TKO_SPEED (measured on PX4 SIH in Takeoff and in Offboard
+        alike: peak climb 1.5-1.8 m/s); afterwards the target is followed unlimited.
+        Position/velocity targets only (attitude setpoints fly as sent)."""
+        if not self._takeoff_ramp or self._out_kind != "trajectory":
+            return
+        p = self.params
+        if now_s - self._arm_time_s < p["COM_SPOOLUP_TIME"]:
+            self._output_idle()
+            return
+        x, y, want_up = self._out_pos_enu
+        vx, vy, vz = self._out_vel_enu
+        up_now = self.spawn_enu_m[2] - self._truth_ned_m[2]
+        if math.isnan(self._takeoff_up_m):
+            self._takeoff_up_m = up_now
+        if math.isnan(self._rampup_start_s):
+            climb = (want_up > self._takeoff_up_m + 0.1 if not math.isnan(want_up)
+                     else not math.isnan(vz) and vz > 0.0)
+            if not climb:
+                return
+            self._rampup_start_s = now_s
+        ramp_s = p["MPC_TKO_RAMP_T"]
+        tau = (now_s - self._rampup_start_s) / ramp_s if ramp_s > 0.0 else 1.0
+        if tau >= 1.0:
+            self._takeoff_ramp = False
+            return
+        v_end = p["MPC_TKO_SPEED"]
+        v_init = -9.80665 / max(p["MPC_Z_VEL_P_ACC"], 0.01)
+        limit = max(0.0, v_init + (v_end - v_init) * tau)
+        if math.isnan(want_up):  # velocity (or acceleration) along z: cap the climb rate
+            if not math.isnan(vz):
+                self._out_vel_enu = (vx, vy, min(vz, limit))
+            return
+        carrot = self._takeoff_up_m
+        if want_up > carrot:
+            carrot = min(want_up, carrot + limit * dt)
+            self._out_vel_enu = (vx, vy, limit if carrot < want_up else 0.0)
+        else:
+            carrot = want_up
+        self._takeoff_up_m = carrot
+        self._out_pos_enu = (x, y, carrot)
+        if self.nav_state in _NAVIGATOR_STATES:
+            # the navigator's own carrot waits for the ramp (no jump when the ramp ends)
+            nav = self.navigator.carrot
+            nav.pos[2] = self.spawn_enu_m[2] - carrot + self.estimate_error.slow_ned_m[2]
+            nav.vel[2] = -self._out_vel_enu[2]
+
+    def taking_off(self) -> bool:
+        """PX4's land detector: not landed once the take-off ramp has begun."""
+        return self._takeoff_ramp and not math.isnan(self._rampup_start_s)
 
     def _output_idle(self) -> None:
         self._out_kind = "idle"
@@ -588,7 +673,11 @@ class Autopilot:
     def _output_trajectory(self, pos: Vec3, vel: Vec3, acc: Vec3, yaw: float,
                            yaw_rate: float) -> None:
         self._out_kind = "trajectory"
-        self._out_pos_enu = enu_from_ned(self.spawn_enu_m, pos)
+        # PX4 controls its estimate to the target: the body goes to target - estimate error
+        # (its slow part; the fast part is beyond the position loop's bandwidth)
+        err = self.estimate_error.slow_ned_m
+        self._out_pos_enu = enu_from_ned(self.spawn_enu_m,
+                                         (pos[0] - err[0], pos[1] - err[1], pos[2] - err[2]))
         self._out_vel_enu = swap_ned_enu(vel)
         self._out_acc_enu = swap_ned_enu(acc)
         self._out_yaw_enu = NAN if math.isnan(yaw) else yaw_enu_from_ned(yaw)

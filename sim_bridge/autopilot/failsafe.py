@@ -8,10 +8,13 @@ condition clears, Return / Land clear on a user mode change or disarm, Terminate
 Deferrable actions stronger than Hold are preceded, in the air, by ``COM_FAIL_ACT_T`` seconds
 of Hold (PX4's "triggering Return in 5 seconds").
 
-The mode fallback is continuous: user mode Offboard without signal -> ``COM_OBL_RC_ACT``;
-Position / Altitude / Stabilized cannot run without manual control, so the chain ends in
-Return (Land without home). It is not deferred and clears as soon as setpoints resume, so the
-vehicle goes back to Offboard (the user intention never changed).
+The mode fallback is continuous: user mode Offboard without signal -> ``COM_OBL_RC_ACT``.
+Position (0, the default) is what real PX4 v1.16 SIH does even without RC or joystick
+(measured: POSCTL 1.5 s after the last setpoint as HEARTBEAT shows it, brakes, holds its
+horizontal position and sinks slowly with centred sticks). Altitude / Stabilized without manual
+control end in Return (Land without home) [source reading, not observed]. It is not deferred
+and clears as soon as setpoints resume, so the vehicle goes back to Offboard (the user
+intention never changed; measured on PX4).
 """
 
 from __future__ import annotations
@@ -60,6 +63,7 @@ ACTION_LABELS = {
 }
 
 _ACTION_MODE = {
+    Action.FALLBACK_POSCTL: NavState.POSCTL,
     Action.HOLD: NavState.AUTO_LOITER,
     Action.RTL: NavState.AUTO_RTL,
     Action.LAND: NavState.AUTO_LAND,
@@ -246,8 +250,8 @@ class Failsafe:
         if c.user_mode != NavState.OFFBOARD or not c.offboard_signal_lost:
             return Action.NONE
         action = _offboard_loss_action(int(self.params["COM_OBL_RC_ACT"]))
-        if action in (Action.FALLBACK_POSCTL, Action.FALLBACK_ALTCTL, Action.FALLBACK_STAB):
-            # No manual control in SITL: Position/Altitude/Stabilized cannot run -> Return.
+        if action in (Action.FALLBACK_ALTCTL, Action.FALLBACK_STAB):
+            # No manual control in SITL: Altitude/Stabilized cannot run -> Return.
             action = Action.RTL
         if action == Action.RTL and not c.home_valid:
             action = Action.LAND

@@ -1,4 +1,5 @@
-"""Auto modes (PX4 navigator stand-in): Hold, Takeoff, Land, Return, as smooth NED targets.
+"""Auto modes (PX4 navigator stand-in): Hold, Takeoff, Land, Return, as smooth NED targets,
+and Position control with centred sticks (the offboard-loss fallback without RC).
 
 Each mode moves a "carrot" setpoint toward its goal with PX4's speed and acceleration limits
 (horizontal and vertical separately, decelerating so as to stop at the goal) and hands the
@@ -8,6 +9,8 @@ descends with a velocity setpoint: ``MPC_Z_V_AUTO_DN`` above ``MPC_LAND_ALT1``,
 Return: climb to ``RTL_RETURN_ALT`` above home (or stay higher), fly home at
 ``MPC_XY_CRUISE``, descend to ``RTL_DESCEND_ALT`` when above it, land. Yaw is held at the
 mode's entry heading (PX4 would turn toward the waypoint; a client cannot rely on either).
+Position control with no stick input (PX4 v1.16 SIH after offboard loss, measured): brake to a
+stop, hold that horizontal position and sink at ``POSCTL_SINK_M_S``.
 """
 
 from __future__ import annotations
@@ -20,6 +23,10 @@ from sim_bridge.autopilot.modes import NavState
 from sim_bridge.autopilot.params import ParamStore
 
 NAN = math.nan
+#: Sink rate (m/s, down) of PX4 v1.16 SIH in POSCTL with no manual control input (offboard-loss
+#: fallback, no RC/joystick): 0.67-0.69 m/s in three runs on ../shared/px4-sitl (reference:
+#: about 0.5 m/s).
+POSCTL_SINK_M_S = 0.67
 
 
 class RtlPhase(Enum):
@@ -144,7 +151,7 @@ class Navigator:
         elif state == NavState.AUTO_RTL:
             self.rtl_phase = RtlPhase.CLIMB
             self.goal = (pos[0], pos[1], min(pos[2], home[2] - p["RTL_RETURN_ALT"]))
-        else:  # Hold: stop where braking ends
+        else:  # Hold / Position with centred sticks: stop where braking ends
             a = p["MPC_ACC_HOR"]
             speed = math.hypot(vel[0], vel[1])
             k = 0.0 if landed else speed / (2.0 * a)
@@ -197,6 +204,11 @@ class Navigator:
             return None
         if state in (NavState.AUTO_LAND, NavState.DESCEND):
             self._land(pos, home)
+        elif state == NavState.POSCTL:
+            self.goal = (self.goal[0], self.goal[1], self.carrot.pos[2])
+            self._move(dt, cruise, up, down)
+            self.pos_ned_m = (self.carrot.pos[0], self.carrot.pos[1], NAN)
+            self.vel_ned_m_s = (self.carrot.vel[0], self.carrot.vel[1], POSCTL_SINK_M_S)
         elif state == NavState.AUTO_RTL:
             self._rtl(pos, home, dt, cruise, up, down)
         else:

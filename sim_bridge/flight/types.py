@@ -18,6 +18,11 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 
+#: Heading of a vehicle at spawn: north (ENU yaw pi/2), as PX4 v1.16 SIH spawns (measured 0.3
+#: and -0.4 deg from north on ../shared/px4-sitl).
+SPAWN_YAW_ENU_RAD = float(np.pi / 2.0)
+
+
 @dataclass
 class FleetState:
     """Rigid-body state of N vehicles (mutable, owned by a flight-dynamics backend).
@@ -35,11 +40,13 @@ class FleetState:
     on_ground: BoolArray
 
     @classmethod
-    def at_rest(cls, pos_enu_m: FloatArray) -> FleetState:
-        """N vehicles resting level at the given positions, motors stopped."""
+    def at_rest(cls, pos_enu_m: FloatArray, yaw_enu_rad: float = SPAWN_YAW_ENU_RAD) -> FleetState:
+        """N vehicles resting level at the given positions, motors stopped, nose at
+        ``yaw_enu_rad`` (ENU: 0 east, pi/2 north; default north, as PX4 SIH spawns)."""
         n = len(pos_enu_m)
         quat = np.zeros((n, 4))
-        quat[:, 0] = 1.0
+        quat[:, 0] = np.cos(yaw_enu_rad / 2.0)
+        quat[:, 3] = np.sin(yaw_enu_rad / 2.0)
         return cls(
             pos_enu_m=np.array(pos_enu_m, dtype=float),
             vel_enu_m_s=np.zeros((n, 3)),

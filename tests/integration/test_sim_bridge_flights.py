@@ -166,8 +166,14 @@ async def _raw_fly(
             "OFFBOARD in HEARTBEAT",
         )
         await sim.wait_until(lambda: np.linalg.norm(_ned_of(sim, i) - goal_ned) < 0.5, 60)
-        lpn = client.last[(sys_id, "LOCAL_POSITION_NED")]
-        assert math.dist((lpn.x, lpn.y, lpn.z), goal_ned) < 0.7  # telemetry agrees
+
+        def telemetry_agrees() -> bool:
+            lpn = client.last[(sys_id, "LOCAL_POSITION_NED")]
+            return math.dist((lpn.x, lpn.y, lpn.z), goal_ned) < 0.7
+
+        # the vehicle holds its (EKF-like, noisy) estimate at the goal: the telemetry agrees
+        # once it has settled
+        await _until(telemetry_agrees, 10, "LOCAL_POSITION_NED near the goal")
     finally:
         streamer.cancel()
     assert await _command_acked(client, sys_id, 21) == 0  # NAV_LAND
@@ -331,13 +337,17 @@ async def _scripted_takeoff(speed: float, sim_end_s: float) -> tuple[np.ndarray,
 
 def test_speed_10_gives_the_speed_1_trajectory_in_a_tenth_of_the_time() -> None:
     async def main() -> None:
-        slow, wall_1 = await _scripted_takeoff(1.0, 6.0)
-        fast, wall_10 = await _scripted_takeoff(10.0, 6.0)
+        # PX4's take-off: COM_SPOOLUP_TIME and the MPC_TKO_RAMP_T ramp lift off ~3 s after arming
+        slow, wall_1 = await _scripted_takeoff(1.0, 10.0)
+        fast, wall_10 = await _scripted_takeoff(10.0, 10.0)
         t = np.linspace(-0.2, min(slow[-1, 0], fast[-1, 0]) - 0.1, 40)
         z_slow = np.interp(t, slow[:, 0], slow[:, 1])
         z_fast = np.interp(t, fast[:, 0], fast[:, 1])
         assert z_slow.max() > 2.0  # it really climbed
-        assert np.max(np.abs(z_slow - z_fast)) < 0.05
+        # 0.05 m, plus the EKF-like slow altitude error (sigma 0.3 m, tau 30 s: the vehicle
+        # holds its estimate), a function of sim time that differs between the two runs'
+        # command times (up to ~0.5 s of sim time apart: <= 0.07 m)
+        assert np.max(np.abs(z_slow - z_fast)) < 0.05 + 0.07
         assert wall_10 / wall_1 < 0.35, (wall_1, wall_10)
 
     _run(main(), 60)
@@ -346,7 +356,8 @@ def test_speed_10_gives_the_speed_1_trajectory_in_a_tenth_of_the_time() -> None:
 def test_kill_and_link_loss_injection() -> None:
     async def main() -> None:
         plan = _free_plan(2)
-        failures = (parse_fail("2:kill@5s"), parse_fail("1:link-loss=30%@0s"))
+        # killed while climbing: PX4's take-off (spool-up + ramp) lifts off ~3 s after arming
+        failures = (parse_fail("2:kill@9s"), parse_fail("1:link-loss=30%@0s"))
         config = SimConfig(count=2, speed=5.0, ports=plan, failures=failures, seed=11)
         async with SimBridge(config) as sim:
             client = RawClient(plan)
@@ -369,14 +380,14 @@ def test_kill_and_link_loss_injection() -> None:
                         if f.sys_id == 2 and f.msg_id == 0:
                             heartbeat_times.append(sim.clock.now_s)
                     seen = len(client.frames)
-                    if sim.clock.now_s < 5.0:
+                    if sim.clock.now_s < 9.0:
                         z_at_kill[:] = [float(sim.state.pos_enu_m[1, 2])]
                     else:
                         vz_after_kill.append(float(sim.state.vel_enu_m_s[1, 2]))
-                    return sim.clock.now_s > 8.0
+                    return sim.clock.now_s > 12.0
 
                 await sim.wait_until(log_heartbeats, 30)
-                assert heartbeat_times and 4.0 <= max(heartbeat_times) <= 5.3
+                assert heartbeat_times and 8.0 <= max(heartbeat_times) <= 9.3
                 world = sim.world
                 assert world is not None
                 # it was flying when killed, then fell (free fall from >= 1 m: |vz| > 3 m/s)

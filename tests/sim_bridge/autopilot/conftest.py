@@ -16,6 +16,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from sim_bridge.autopilot.core import Autopilot, VehicleIdentity
+from sim_bridge.autopilot.estimator import NO_NOISE, NoiseSpec
 from sim_bridge.flight.types import ControlTarget, FleetState
 
 ORIGIN = (47.397742, 8.545594, 488.0)
@@ -35,13 +36,16 @@ class Harness:
         dt_s: float = 0.01,
         seed: int = 0,
         ekf_warmup_s: float = 3.0,
+        noise: NoiseSpec | None = None,
     ) -> None:
         self.identity = VehicleIdentity(
             instance, instance + 1, np.array(spawn_enu_m), ORIGIN[0], ORIGIN[1], ORIGIN[2]
         )
+        # an ideal estimator: these tests check the autopilot's logic and conventions exactly;
+        # the EKF-like noise has its own tests (tests/sim_bridge/test_px4_calibration.py)
         self.ap = Autopilot(
             self.identity, params=params, rng=np.random.default_rng(seed),
-            ekf_warmup_s=ekf_warmup_s,
+            ekf_warmup_s=ekf_warmup_s, noise=NO_NOISE if noise is None else noise,
         )
         self.spawn = np.array(spawn_enu_m, dtype=float)
         self.state = FleetState.at_rest(self.spawn[None, :])

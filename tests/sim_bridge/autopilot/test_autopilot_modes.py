@@ -154,11 +154,14 @@ def test_takeoff_climbs_to_mis_takeoff_alt_at_tko_speed_then_holds(sim) -> None:
     assert sim.heartbeat().custom_mode == 33816576
     assert sim.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == ACCEPTED
     t0 = sim.now
-    sim.step(1.0)
-    assert [m.landed_state for m in sim.of_type("EXTENDED_SYS_STATE", t0 + 0.5)][-1] == 3
+    sim.step(2.0)  # COM_SPOOLUP_TIME (1 s) on the ground, then the take-off ramp lifts off
+    assert [m.landed_state for m in sim.of_type("EXTENDED_SYS_STATE", t0 + 1.5)][-1] == 3
     sim.step(30.0, until=lambda h: h.ap.user_mode == NavState.AUTO_LOITER)
     climb_s = sim.now - t0
-    assert 1.5 < climb_s < 4.0  # 1.7 m (2.5 - NAV_MC_ALT_RAD) at <= 1.5 m/s plus ramp-up
+    # COM_SPOOLUP_TIME 1 s, lift-off 1.86 s into the MPC_TKO_RAMP_T ramp (from -g/4 m/s to
+    # 1.5 m/s over 3 s), 0.86 m until its end, then the Takeoff carrot's remaining 1.64 m to
+    # MIS_TAKEOFF_ALT at 1.5 m/s and its braking: 5.3 s, +-0.5 s (real PX4 SIH: 6.1-7.2 s)
+    assert 4.8 < climb_s < 5.8
     sim.step(3.0)
     assert abs(-sim.pos_ned[2] - 2.5) < 0.05
     assert sim.max_climb_m_s < 1.5 * 1.2

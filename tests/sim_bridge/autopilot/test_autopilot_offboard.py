@@ -26,6 +26,7 @@ from sim_bridge.flight.types import ControlTarget
 M = mavlink
 ACCEPTED, TEMP_REJECTED = 0, 1
 OFFBOARD_CUSTOM, RTL_CUSTOM, LAND_CUSTOM = 393216, 84148224, 100925440
+POSCTL_CUSTOM = 3 << 16
 POS_YAW, VEL_YAW, POS_VEL, ACC_ONLY, VEL_BODY = 2552, 2503, 2496, 3135, 1479
 LEVEL = (1.0, 0.0, 0.0, 0.0)
 
@@ -199,19 +200,22 @@ def test_setpoints_only_applied_in_offboard_and_fly_to_target(sim) -> None:
     assert (lpn.x, lpn.y, lpn.z) == pytest.approx(goal, abs=0.05)
 
 
-def test_offboard_loss_triggers_return_after_com_of_loss_t_then_resumes(sim) -> None:
+def test_offboard_loss_falls_back_to_position_after_com_of_loss_t_then_resumes(sim) -> None:
+    # PX4 v1.16 SIH without RC or joystick (measured on ../shared/px4-sitl): COM_OBL_RC_ACT 0
+    # -> POSCTL, not Return
     sim.hover(2.5)
     tick = _stream(pos=(0.0, 0.0, -2.5))
     sim.step(0.5, on_tick=tick)
     assert sim.command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0).result == ACCEPTED
     sim.step(2.0, on_tick=tick)
     last_sp = sim.now
-    sim.step(3.0, until=lambda h: h.ap.nav_state.name == "AUTO_RTL")
-    assert abs(sim.now - last_sp - 1.0) < 0.2
-    assert "Failsafe: no offboard signal, activating Return" in sim.texts(last_sp)
-    sim.step(1.0)
-    hb = [m for m in sim.of_type("HEARTBEAT", last_sp + 1.2)][-1]
-    assert (hb.custom_mode, hb.system_status, hb.base_mode) == (RTL_CUSTOM, 5, 157)
+    sim.step(3.0, until=lambda h: h.ap.nav_state.name == "POSCTL")
+    switch_s = sim.now
+    assert abs(switch_s - last_sp - 1.0) < 0.2  # PX4's log: 1.1 s with COM_OF_LOSS_T 1 s
+    assert "Failsafe: no offboard signal, activating Position" in sim.texts(last_sp)
+    sim.step(1.2)  # the next 1 Hz HEARTBEAT
+    hb = [m for m in sim.of_type("HEARTBEAT", switch_s + 0.2)][-1]
+    assert (hb.custom_mode, hb.system_status, hb.base_mode) == (POSCTL_CUSTOM, 5, 209)
     assert sim.ap.user_mode.name == "OFFBOARD"  # user intention unchanged
     sim.step(1.0, on_tick=tick)
     hb = sim.heartbeat()
