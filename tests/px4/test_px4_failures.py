@@ -107,6 +107,8 @@ def test_px4_instance_killed_is_dropped_and_survivors_finish(px4_sitl, netns) ->
         return abs(x[1] - x[2])
 
     before, after = spread_m(53.0, 60.0), spread_m(drop_task_s + 10.0, 88.0)
+    print(f"PX4 kill: dropped {drop_s - kill_s:.2f} s after the kill; survivors' spread "
+          f"{before:.2f} m -> {after:.2f} m; coverage_fraction {summary['coverage_fraction']}")
     assert before == pytest.approx(8 / 3, abs=0.8), before
     assert after == pytest.approx(4.0, abs=0.8), after
 
@@ -149,3 +151,5 @@ def test_coordinator_killed_px4_leaves_offboard_and_holds(px4_sitl, netns) -> No
         drift = max(math.dist((p["x"], p["y"], p["z"]), (at_kill["x"], at_kill["y"],
                                                          at_kill["z"])) for p in after)
         assert drift <= 5.0, (sid, drift)
+        print(f"coordinator kill: vehicle {sid} left OFFBOARD {left['t'] - kill_wall:.2f} s "
+              f"after the kill (mode {left['custom_mode']:#x}), drift {drift:.2f} m")
