@@ -40,7 +40,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gcs_swarm.clocks import MissionClock
-from gcs_swarm.coordinator.phases import Phase, VehiclePlan
+from gcs_swarm.coordinator.lifecycle import VehicleLifecycle, VehicleState
+from gcs_swarm.coordinator.phases import Phase
 from gcs_swarm.coordinator.session import GCS_SYSTEM_ID, CoordinatorSession
 from gcs_swarm.fly import FlyApp
 from gcs_swarm.mavlink import Packer
@@ -224,7 +225,11 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
         else:
             raise RuntimeError(f"only {len(fleet.vehicles)} of {n} vehicles heard")
         ph = session.phases
-        ph.plans = {sid: VehiclePlan(sid, entered_setpoint_mode=True) for sid in fleet.vehicles}
+        ph.plans = {sid: VehicleLifecycle(sid, fleet, ph.config,
+                                          lambda t, level, text: ph.note(text, level))
+                    for sid in fleet.vehicles}
+        for plan in ph.plans.values():
+            plan.state, plan.was_member = VehicleState.MEMBER, True
         ph.phase, ph.run_start_s = Phase.RUN, clock.now_s()
         core = app.core
         ticks: list[float] = []

@@ -8,15 +8,18 @@ moves smoothly at the attitude rate. A vehicle outside the partition (before JOI
 tracks a fixed hold point with zero feed-forward.
 
 Mass and maximum thrust are not on MAVLink: `ThrustModel` holds them, with the built-in
-simulator's X500 as the default; the hover thrust fraction (PX4's MPC_THR_HOVER) is the tuning
-anchor: thrust_norm = hover_thrust_norm x T / (m g), so only that fraction matters.
+simulator's X500 as the default; the hover thrust fraction is the tuning anchor:
+thrust_norm = hover_thrust_norm x T / (m g), so only that fraction matters. A vehicle whose
+autopilot reported its own (PX4's MPC_THR_HOVER, read by its lifecycle) uses that one; the
+heading every vehicle holds is its autopilot's yaw policy.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,8 +49,22 @@ ACCEL_DIFF_S = 0.05
 MAX_TILT_RAD = math.radians(35.0)
 #: Smallest vertical thrust per unit mass, m/s^2 (never command a free fall).
 MIN_UP_ACCEL_M_S2 = 0.3 * GRAVITY_M_S2
-#: Yaw of every vehicle (eq. 49's psi_ref), mission ENU rad (0 = east).
+#: Yaw (eq. 49's psi_ref), mission ENU rad (0 = east), of a vehicle without a yaw policy.
 YAW_REF_RAD = 0.0
+
+
+class VehicleTuning(Protocol):
+    """What the attitude form needs to know of one vehicle (its `VehicleLifecycle`)."""
+
+    @property
+    def hover_thrust_norm(self) -> float | None:
+        """The vehicle's own hover thrust fraction, None: the model's."""
+        ...
+
+    @property
+    def attitude_yaw_enu_rad(self) -> float:
+        """The heading it holds, mission ENU rad."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -66,9 +83,14 @@ class ThrustModel:
         """Maximum collective thrust, N."""
         return self.mass_kg * GRAVITY_M_S2 / self.hover_thrust_norm
 
-    def thrust_norm(self, thrust_n: FloatArray) -> FloatArray:
-        """Collective thrust (N) as SET_ATTITUDE_TARGET's 0..1."""
-        return np.asarray(np.clip(thrust_n / self.max_thrust_n, 0.0, 1.0))
+    def thrust_norm(self, thrust_n: FloatArray,
+                    hover_thrust_norm: FloatArray | None = None) -> FloatArray:
+        """Collective thrust (N) as SET_ATTITUDE_TARGET's 0..1; ``hover_thrust_norm``: each
+        row's own hover fraction (default: the model's)."""
+        if hover_thrust_norm is None:
+            return np.asarray(np.clip(thrust_n / self.max_thrust_n, 0.0, 1.0))
+        max_thrust_n = self.mass_kg * GRAVITY_M_S2 / hover_thrust_norm
+        return np.asarray(np.clip(thrust_n / max_thrust_n, 0.0, 1.0))
 
 
 #: The built-in simulator's Holybro X500 (copied from sim_bridge/flight/x500.yaml, which this
@@ -89,13 +111,17 @@ class AttitudeTracker:
     """Latest centroids in, attitude and thrust per vehicle out (see module docstring)."""
 
     def __init__(self, mission: Mission, motion: RegionMotion, safety: SafetyLayer,
-                 model: ThrustModel = X500_THRUST) -> None:
+                 model: ThrustModel = X500_THRUST, *,
+                 tuning: Callable[[int], VehicleTuning | None] | None = None) -> None:
+        """``tuning(sys_id)``: that vehicle's hover thrust and heading (None, or no
+        ``tuning``: the model's hover thrust and YAW_REF_RAD)."""
         tr = mission.control.tracking
         self.law = TrackingLaw.of(tr.l1_diag, tr.l2_diag, tr.lij_diag, tr.mu1, tr.mu2,
                                   mission.control.repulsion_distance_m)
         self.motion = motion
         self.safety = safety
         self.model = model
+        self._tuning = tuning
         self._targets: dict[int, FloatArray] = {}
         self._targets_t_s = 0.0
 
@@ -151,6 +177,23 @@ class AttitudeTracker:
         acc = tracking_accel(self.law, pos_m, vel_m_s, c, c_dot, c_ddot, ref_vel_m_s=v_safe)
         acc = limit_tilt(acc, MAX_TILT_RAD, MIN_UP_ACCEL_M_S2)
         force_n = self.model.mass_kg * acc  # eq. 45's a_des is a force
-        rot_des = flat_attitude(force_n, YAW_REF_RAD)
-        thrust = self.model.thrust_norm(collective_thrust(force_n, rot_enu_flu))
+        hover, yaw = self._vehicle_tuning(sys_ids)
+        rot_des = flat_attitude(force_n, yaw)
+        thrust = self.model.thrust_norm(collective_thrust(force_n, rot_enu_flu), hover)
         return [AttitudeCommand(rot_des[k], float(thrust[k])) for k in range(len(sys_ids))]
+
+    def _vehicle_tuning(self, sys_ids: Sequence[int]) -> tuple[FloatArray | None, FloatArray]:
+        """Per row: hover thrust fraction (None: the model's for every row) and heading."""
+        n = len(sys_ids)
+        if self._tuning is None:
+            return None, np.full(n, YAW_REF_RAD)
+        hover = np.full(n, self.model.hover_thrust_norm)
+        yaw = np.full(n, YAW_REF_RAD)
+        for k, sid in enumerate(sys_ids):
+            t = self._tuning(sid)
+            if t is None:
+                continue
+            if t.hover_thrust_norm is not None:
+                hover[k] = t.hover_thrust_norm
+            yaw[k] = t.attitude_yaw_enu_rad
+        return hover, yaw

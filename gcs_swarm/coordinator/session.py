@@ -1,4 +1,5 @@
-"""One coordinator run, sans-IO: fleet + phase machine + control tick + setpoint encoding.
+"""One coordinator run, sans-IO: fleet + mission policy (with a lifecycle per vehicle) +
+control tick + setpoint encoding.
 
 ``handle(msg, now_s)`` for every decoded packet in; ``tick(now_s)`` at the control
 rate returns every (target system id, message) to send: command (re)tries, parameter reads,
@@ -38,7 +39,8 @@ from gcs_swarm.vehicles.setpoints import (
 
 from .attitude import ATTITUDE_RATE_HZ, X500_THRUST, AttitudeTracker, ThrustModel
 from .loop import ControlLoop, TickCommand
-from .phases import MissionPhases, Phase, PhaseConfig
+from .phases import Phase, PhaseConfig
+from .policy import MissionPolicy
 
 FloatArray = NDArray[np.float64]
 _ZERO3 = np.zeros(3)
@@ -149,14 +151,14 @@ class CoordinatorSession:
         self.fleet = Fleet(own_system, own_component, mission.origin, expected_ids=expected_ids)
         # a survey is planned here, before any vehicle waits on the loop
         self.loop = ControlLoop(mission, replan_executor=replan_executor)
-        self.phases = MissionPhases(
+        self.phases = MissionPolicy(
             mission, self.fleet, config, start_s=start_s,
             region0_m=self.loop.motion.region_at(0.0).vertices_m,
             task_end_s=lambda: self.loop.task_end_s)
         self.stats = SessionStats()
         self._hold_m: dict[int, FloatArray] = {}
         self.tracker = (AttitudeTracker(mission, self.loop.motion, self.loop.safety,
-                                        thrust_model)
+                                        thrust_model, tuning=self.phases.vehicle)
                         if self.loop.form == "attitude" else None)
         self._partition_s: float | None = None
         self._partition_ids: tuple[int, ...] = ()

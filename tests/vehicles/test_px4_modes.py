@@ -6,7 +6,12 @@ import math
 
 import pytest
 
-from gcs_swarm.vehicles.autopilots import FlightMode, PX4Strategy, UnsupportedModeError
+from gcs_swarm.vehicles.autopilots import (
+    FlightMode,
+    ParamSetting,
+    PX4Strategy,
+    UnsupportedModeError,
+)
 from gcs_swarm.vehicles.autopilots.px4 import custom_mode_of
 
 # (custom_mode as PX4 reports it, expected mode) — px4-mavlink.md §2 table
@@ -71,7 +76,12 @@ def test_arm_takeoff_land_commands_and_offboard_loss_params() -> None:
     assert tko.command == 22 and tko.params[6] == 500.0
     assert px4.land().command == 21
     assert px4.return_to_launch().params[1:3] == (4.0, 5.0)
-    assert px4.offboard_loss_params == ("COM_OF_LOSS_T", "COM_OBL_RC_ACT")
+    # offboard-loss failsafe: COM_OF_LOSS_T read; COM_OBL_RC_ACT set to 5 = Hold (INT32) when
+    # the coordinator asks for a hold on link loss, else only read
+    assert px4.preflight_params(hold_on_link_loss=True) == (
+        ParamSetting("COM_OF_LOSS_T"), ParamSetting("COM_OBL_RC_ACT", 5, 6))
+    assert [(p.name, p.value) for p in px4.preflight_params(hold_on_link_loss=False)] == [
+        ("COM_OF_LOSS_T", None), ("COM_OBL_RC_ACT", None)]
     assert px4.setpoint_mode is FlightMode.OFFBOARD
     with pytest.raises(UnsupportedModeError):
         px4.set_mode(FlightMode.GUIDED, armed=True)

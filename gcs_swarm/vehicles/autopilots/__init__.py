@@ -1,20 +1,27 @@
-"""Per-autopilot strategies: mode numbers, command parameters, offboard-loss parameters."""
+"""Per-autopilot strategies: mode numbers, command parameters, preflight (failsafe)
+parameters, hover thrust and yaw policy, chosen from HEARTBEAT.autopilot by `strategy_for`.
+
+Every module of this package is imported here, so a strategy module registers itself
+(`register_autopilot`) just by being in the package: adding an autopilot is one new file.
+"""
 
 from __future__ import annotations
 
-from .base import AutopilotStrategy, FlightMode, ModeCommand, UnsupportedModeError
-from .px4 import PX4Strategy
+import importlib
+import pkgutil
 
-MAV_AUTOPILOT_PX4 = 12
+from .base import AutopilotStrategy, FlightMode, ModeCommand, ParamSetting, UnsupportedModeError
+from .px4 import MAV_AUTOPILOT_PX4, PX4Strategy
+from .registry import (
+    UnknownAutopilot,
+    autopilot_name,
+    register_autopilot,
+    registered_autopilots,
+    strategy_for,
+)
 
-
-def strategy_for(autopilot_id: int) -> AutopilotStrategy:
-    """The strategy for a HEARTBEAT ``autopilot`` field.
-
-    Like MAVSDK, anything that is not a known other autopilot uses the PX4 encoding.
-    """
-    return PX4Strategy()
-
+for _module in sorted(m.name for m in pkgutil.iter_modules(__path__)):
+    importlib.import_module(f"{__name__}.{_module}")
 
 __all__ = [
     "MAV_AUTOPILOT_PX4",
@@ -22,6 +29,11 @@ __all__ = [
     "FlightMode",
     "ModeCommand",
     "PX4Strategy",
+    "ParamSetting",
+    "UnknownAutopilot",
     "UnsupportedModeError",
+    "autopilot_name",
+    "register_autopilot",
+    "registered_autopilots",
     "strategy_for",
 ]

@@ -1,11 +1,18 @@
 """The autopilot strategy interface: everything that differs between PX4 and ArduPilot.
 
 The coordinator speaks only in `FlightMode` values and asks the vehicle's strategy for the
-numbers (HEARTBEAT custom_mode decoding, DO_SET_MODE parameters, which mode follows external
-setpoints, which parameters govern the offboard-loss failsafe). Adding ArduPilot means adding
-an `autopilots/ardupilot.py` implementing this Protocol (GUIDED as its setpoint mode, its own
-custom_mode numbers, 0 instead of NaN for unset command parameters) and returning it from
-`strategy_for`; nothing in the coordinator changes.
+numbers: HEARTBEAT custom_mode decoding, DO_SET_MODE parameters, which mode follows external
+setpoints, the parameters read and written before arming (the setpoint-loss failsafe), the
+parameter that holds the hover thrust (the attitude form's thrust normalisation) and the
+heading held in attitude setpoints (the yaw policy).
+
+A strategy is chosen from HEARTBEAT.autopilot (MAV_AUTOPILOT) through the registry in
+`autopilots.registry`. Adding ArduPilot means adding one file, `autopilots/ardupilot.py`, with
+a class that implements this Protocol (GUIDED as its setpoint mode, its own custom_mode
+numbers, 0 instead of NaN for unset command parameters, FS_GCS_ENABLE / WP_YAW_BEHAVIOR as
+preflight parameters, MOT_THST_HOVER as hover thrust) decorated with
+``@register_autopilot(MAV_AUTOPILOT_ARDUPILOTMEGA)``; the package imports every module in it,
+and nothing in the coordinator changes.
 """
 
 from __future__ import annotations
@@ -13,6 +20,9 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 from typing import Protocol
+
+MAV_PARAM_TYPE_INT32 = 6
+MAV_PARAM_TYPE_REAL32 = 9
 
 
 class FlightMode(enum.Enum):
@@ -50,12 +60,28 @@ class ModeCommand:
     params: tuple[float, float, float, float, float, float, float]
 
 
+@dataclass(frozen=True)
+class ParamSetting:
+    """A parameter the coordinator reads before arming, and sets first when ``value`` is
+    given (``param_type``: MAV_PARAM_TYPE of the value, e.g. 6 INT32, 9 REAL32)."""
+
+    name: str
+    value: float | None = None
+    param_type: int = MAV_PARAM_TYPE_REAL32
+
+
 class AutopilotStrategy(Protocol):
     """What the coordinator needs to know about one autopilot family."""
 
     @property
     def name(self) -> str:
         """Human-readable family name ("PX4")."""
+        ...
+
+    @property
+    def supported(self) -> bool:
+        """The coordinator can fly this autopilot (False only for the unknown-autopilot
+        fallback, which the lifecycle refuses at preflight)."""
         ...
 
     @property
@@ -70,8 +96,28 @@ class AutopilotStrategy(Protocol):
         ...
 
     @property
-    def offboard_loss_params(self) -> tuple[str, ...]:
-        """Parameter names that define the vehicle's own setpoint-loss failsafe."""
+    def hover_thrust_param(self) -> str | None:
+        """The parameter that holds the collective thrust (0..1) the vehicle hovers at (PX4
+        MPC_THR_HOVER), None if the autopilot has none."""
+        ...
+
+    @property
+    def attitude_yaw_enu_rad(self) -> float:
+        """Yaw policy: the heading every vehicle holds in attitude setpoints, mission ENU rad
+        (0 = east). Velocity and position setpoints leave yaw to the autopilot; a strategy
+        whose autopilot would then turn (ArduPilot's WP_YAW_BEHAVIOR) sets that parameter in
+        `preflight_params`."""
+        ...
+
+    def preflight_params(self, *, hold_on_link_loss: bool) -> tuple[ParamSetting, ...]:
+        """The parameters read (and set) before arming: those that govern the vehicle's own
+        setpoint-loss failsafe. ``hold_on_link_loss``: set them so that a vehicle whose
+        setpoints stop (the coordinator died) holds where it is; else only read them."""
+        ...
+
+    def hover_thrust_norm(self, value: float) -> float | None:
+        """The hover thrust fraction (0..1) a read of `hover_thrust_param` gave, None if the
+        value is outside the range the autopilot allows (then the default model is used)."""
         ...
 
     def decode_mode(self, base_mode: int, custom_mode: int) -> FlightMode:

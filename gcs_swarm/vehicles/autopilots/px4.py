@@ -9,7 +9,16 @@ from __future__ import annotations
 
 import math
 
-from .base import FlightMode, ModeCommand, UnsupportedModeError
+from .base import (
+    MAV_PARAM_TYPE_INT32,
+    FlightMode,
+    ModeCommand,
+    ParamSetting,
+    UnsupportedModeError,
+)
+from .registry import register_autopilot
+
+MAV_AUTOPILOT_PX4 = 12
 
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_LAND = 21
@@ -67,6 +76,11 @@ _MODE_NUMBERS: dict[FlightMode, tuple[int, int]] = {
 }
 
 _NAN = math.nan
+#: COM_OBL_RC_ACT = 5: offboard lost -> Hold (PX4's default falls back to RTL without RC, which
+#: climbs and flies home; Hold leaves a vehicle whose coordinator died where it is)
+OBL_ACT_HOLD = 5
+#: MPC_THR_HOVER's range (PX4 mc_pos_control_params.c: @min 0.1, @max 0.8; default 0.5)
+HOVER_THRUST_RANGE = (0.1, 0.8)
 
 
 def encode_custom_mode(main_mode: int, sub_mode: int = 0) -> int:
@@ -88,14 +102,29 @@ def custom_mode_of(mode: FlightMode) -> int:
         raise UnsupportedModeError(f"PX4 has no {mode.value} mode") from None
 
 
+@register_autopilot(MAV_AUTOPILOT_PX4)
 class PX4Strategy:
     """PX4 v1.16 (multicopter): OFFBOARD follows setpoints; COM_OF_LOSS_T/COM_OBL_RC_ACT
-    govern what happens when they stop."""
+    govern what happens when they stop; MPC_THR_HOVER is the hover thrust; every vehicle
+    holds heading east (mission ENU yaw 0) in attitude setpoints, and velocity/position
+    setpoints leave yaw unset (PX4 keeps its heading)."""
 
     name = "PX4"
+    supported = True
     setpoint_mode = FlightMode.OFFBOARD
     unset_param = _NAN
-    offboard_loss_params = ("COM_OF_LOSS_T", "COM_OBL_RC_ACT")
+    hover_thrust_param = "MPC_THR_HOVER"
+    attitude_yaw_enu_rad = 0.0
+
+    def preflight_params(self, *, hold_on_link_loss: bool) -> tuple[ParamSetting, ...]:
+        # COM_OF_LOSS_T: how long without setpoints before the failsafe (read, reported)
+        act = ParamSetting("COM_OBL_RC_ACT", OBL_ACT_HOLD if hold_on_link_loss else None,
+                           MAV_PARAM_TYPE_INT32)
+        return (ParamSetting("COM_OF_LOSS_T"), act)
+
+    def hover_thrust_norm(self, value: float) -> float | None:
+        lo, hi = HOVER_THRUST_RANGE
+        return float(value) if lo <= value <= hi else None
 
     def decode_mode(self, base_mode: int, custom_mode: int) -> FlightMode:
         if not base_mode & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
