@@ -17,13 +17,13 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from gcs_swarm.coverage.control import control_input
 from gcs_swarm.coverage.motion import RegionMotion
-from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.geometry.jit import warm_up
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
 from gcs_swarm.mission.domain import Mission, SetpointForm, SurveyTask
-from gcs_swarm.sim.kinematic import control_input
+from gcs_swarm.task_motion import motion_for
 
 from .safety import BoxFence, SafetyLayer, SafetyReport
 

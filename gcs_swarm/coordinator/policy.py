@@ -127,7 +127,7 @@ class MissionPolicy:
         """F(0)'s vertices (mission frame, m), from the region motion of the task."""
         if self._region0_m is not None:
             return self._region0_m
-        from gcs_swarm.coverage.task_motion import motion_for
+        from gcs_swarm.task_motion import motion_for
 
         return np.asarray(motion_for(
             self.mission.task, n_vehicles=self.mission.vehicles.count).region_at(0.0).vertices_m)

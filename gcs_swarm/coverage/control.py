@@ -7,10 +7,14 @@ gains are the diagonals of the paper's diagonal gain matrices, shape (3,).
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
+
+if TYPE_CHECKING:
+    from gcs_swarm.mission.domain import ControlConfig
 
 FloatArray = NDArray[np.float64]
 
@@ -110,3 +114,24 @@ def clamp_speed(vel_m_s: ArrayLike, max_speed_m_s: float) -> FloatArray:
     speed = np.linalg.norm(vel, axis=1)
     scale = np.minimum(1.0, max_speed_m_s / np.maximum(speed, 1e-300))
     return vel * scale[:, None]
+
+
+def control_input(
+    control: ControlConfig, centroid_m: FloatArray, pos_m: FloatArray, comm_range_m: float
+) -> FloatArray:
+    """u_i of the mission's configured law (eq. 16, 17 or 37) for every vehicle, (N, 3) m/s:
+    the velocity command both the coordinator's control tick and the kinematic simulation
+    apply."""
+    if control.law == "linear":
+        return linear_law(centroid_m, pos_m, control.gain_diag)
+    if control.law == "bounded":
+        return bounded_law(centroid_m, pos_m, control.gain_diag, control.gamma)
+    return repulsive_law(
+        centroid_m,
+        pos_m,
+        control.gain_diag,
+        control.gamma,
+        control.repulsion_gain_diag,
+        control.repulsion_distance_m,
+        comm_range_m,
+    )

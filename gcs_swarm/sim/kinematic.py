@@ -18,14 +18,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gcs_swarm.coverage.control import bounded_law, linear_law, repulsive_law
+from gcs_swarm.coverage.control import control_input
 from gcs_swarm.coverage.cost import locational_cost
 from gcs_swarm.coverage.motion import RegionMotion
-from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
-from gcs_swarm.mission.domain import ControlConfig, Mission, SurveyTask
+from gcs_swarm.mission.domain import Mission, SurveyTask
 from gcs_swarm.survey.schedule import survey_schedule
+from gcs_swarm.task_motion import motion_for
 
 FloatArray = NDArray[np.float64]
 
@@ -59,25 +59,6 @@ class HeldStart:
         if t_s < self.task_start_s:
             return np.zeros((len(np.atleast_2d(np.asarray(pts_m, dtype=float))), 3))
         return self.base.velocity_of(t_s - self.task_start_s, pts_m)
-
-
-def control_input(
-    control: ControlConfig, centroid_m: FloatArray, pos_m: FloatArray, comm_range_m: float
-) -> FloatArray:
-    """u_i of the configured law (eq. 16, 17 or 37) for every vehicle, (N, 3) m/s."""
-    if control.law == "linear":
-        return linear_law(centroid_m, pos_m, control.gain_diag)
-    if control.law == "bounded":
-        return bounded_law(centroid_m, pos_m, control.gain_diag, control.gamma)
-    return repulsive_law(
-        centroid_m,
-        pos_m,
-        control.gain_diag,
-        control.gamma,
-        control.repulsion_gain_diag,
-        control.repulsion_distance_m,
-        comm_range_m,
-    )
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from gcs_swarm.coordinator.loop import ControlLoop, mission_fence
-from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.mission.domain import (
     BarrierTask,
     ControlConfig,
@@ -15,6 +14,7 @@ from gcs_swarm.mission.domain import (
     VehicleTeam,
     frozen_array,
 )
+from gcs_swarm.task_motion import motion_for
 
 WALL = frozen_array([[0, 0, 0], [20, 0, 0], [20, 0, 10], [0, 0, 10]])  # vertical, in x-z
 

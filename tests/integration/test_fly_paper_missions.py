@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from test_fly_helpers import footprint_coverage, read_summary
 
-from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.mission.loader import load_mission
+from gcs_swarm.task_motion import motion_for
 
 pytestmark = pytest.mark.integration
 

@@ -14,13 +14,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.mavlink import Packer, TlogWriter
 from gcs_swarm.mission.domain import Mission, SurveyTask
 from gcs_swarm.mission.loader import load_mission
 from gcs_swarm.output.metrics import Track
 from gcs_swarm.output.report import summarise, write_field_report, write_outputs
 from gcs_swarm.output.tlog_reader import read_flight_attitude
+from gcs_swarm.task_motion import motion_for
 
 ROOT = Path(__file__).resolve().parents[2]
 SURVEY = ROOT / "missions/paper/sitl-crop-field-survey.yaml"

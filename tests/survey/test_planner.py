@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from shapely.geometry import LineString, Point, Polygon
 
-from gcs_swarm.coverage.task_motion import motion_for
 from gcs_swarm.mission.domain import Obstacle, SurveyTask
 from gcs_swarm.survey.cells import LaneTally, TrackFrame, cell_lanes, decompose, tally_lanes
 from gcs_swarm.survey.planner import (
@@ -20,6 +19,7 @@ from gcs_swarm.survey.planner import (
     target_region,
 )
 from gcs_swarm.survey.routing import Router
+from gcs_swarm.task_motion import motion_for
 
 
 def survey(field, footprint_m, overlap=0.0, **kw) -> SurveyTask:

@@ -1,4 +1,9 @@
-"""Build F(t) for a mission task."""
+"""Build F(t) for a mission task.
+
+This sits above both `gcs_swarm.coverage` (the paper's motions: static, swept, waypoint path)
+and `gcs_swarm.survey` (a planned survey's F(t), built from coverage's motions), so that
+neither of those two packages imports the other's way (import-linter holds the layers).
+"""
 
 from __future__ import annotations
 
