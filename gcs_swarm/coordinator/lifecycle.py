@@ -289,10 +289,7 @@ class VehicleLifecycle:
             self.state = VehicleState.MEMBER
             self.was_member = True
             return False
-        cmd = self.mode_cmd
-        if cmd is None or cmd.failed or (
-            cmd.done and now_s - (cmd.finished_s or now_s) > self.config.offboard_recheck_s
-        ):
+        if self._switch_due(now_s):
             if self.mode_tries >= self.config.offboard_tries:
                 self.drop(now_s, f"would not switch to {v.strategy.setpoint_mode.value}",
                           hold=True)
@@ -325,9 +322,18 @@ class VehicleLifecycle:
         elif (not self.active and self.dropped == LINK_LOST
               and not v.is_lost(now_s, self.config.link_timeout_s) and v.armed
               and not v.failsafe and v.mode not in PILOT_MODES and v.in_air
-              and (self.mode_cmd is None or self.mode_cmd.done)):
+              and self._switch_due(now_s)):
             self._switch_to_setpoint_mode(now_s)
         return None
+
+    def _switch_due(self, now_s: float) -> bool:
+        """The switch to the setpoint mode is to be (re)sent: never sent, refused, or
+        accepted ``offboard_recheck_s`` ago without the mode showing. (The HEARTBEAT that
+        shows an accepted switch comes up to 1 s after the ACK: resending on every tick
+        until then would flood the vehicle with commands.)"""
+        cmd = self.mode_cmd
+        return cmd is None or cmd.failed or (
+            cmd.done and now_s - (cmd.finished_s or now_s) > self.config.offboard_recheck_s)
 
     def _health_now(self, now_s: float) -> str | None:
         """`_unfit`, re-evaluated only when a health message arrived (the link age is the one

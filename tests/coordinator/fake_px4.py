@@ -18,7 +18,8 @@ from gcs_swarm.vehicles.autopilots.px4 import custom_mode_of
 
 class FakePx4:
     def __init__(self, sys_id: int, spawn: Origin, *, refuse_arm: bool = False,
-                 of_loss_t_s: float = 1.0) -> None:
+                 of_loss_t_s: float = 1.0, autopilot_id: int = 12,
+                 params: dict[str, float] | None = None) -> None:
         self.sys_id = sys_id
         self.origin = spawn
         self.packer = Packer(sys_id, 1)
@@ -30,6 +31,9 @@ class FakePx4:
         self.critical = False
         self.refuse_arm = refuse_arm
         self.of_loss_t_s = of_loss_t_s
+        self.autopilot_id = autopilot_id
+        #: parameters by name (REAL32); a read of any other name goes unanswered, as on PX4
+        self.params = {"COM_OF_LOSS_T": of_loss_t_s, **(params or {})}
         self.takeoff_down_m = 0.0
         self.sp_time_s = -math.inf
         self.sp: MAVLinkMessage | None = None
@@ -55,9 +59,14 @@ class FakePx4:
                 self.sp, self.sp_time_s = msg, now_s
             elif t in ("PARAM_REQUEST_READ", "PARAM_SET"):
                 name = msg.param_id
+                key = name if isinstance(name, str) else bytes(name).decode()
                 name = name.encode() if isinstance(name, str) else bytes(name)
-                value = msg.param_value if t == "PARAM_SET" else self.of_loss_t_s
-                ptype = msg.param_type if t == "PARAM_SET" else 9
+                if t == "PARAM_SET":
+                    value, ptype = msg.param_value, msg.param_type
+                elif key in self.params:
+                    value, ptype = self.params[key], 9
+                else:
+                    continue
                 out.append(self.packer.pack(mavlink2.MAVLink_param_value_message(
                     name, value, ptype, 2, 0)))
         return out
@@ -108,7 +117,7 @@ class FakePx4:
             base = 1 | (128 if self.armed else 0)
             status = 5 if self.critical else (4 if self.armed else 3)
             out.append(p.pack(mavlink2.MAVLink_heartbeat_message(
-                2, 12, base, custom_mode_of(self.mode), status, 3)))
+                2, self.autopilot_id, base, custom_mode_of(self.mode), status, 3)))
             o = self.origin
             out.append(p.pack(mavlink2.MAVLink_gps_global_origin_message(
                 round(o.lat_deg * 1e7), round(o.lon_deg * 1e7), round(o.alt_m * 1e3), 0)))
@@ -182,3 +191,41 @@ def run_session(session, vehicles: list[FakePx4], t_end: float, on_tick=None,
             on_tick(t)
         t = round(t + dt, 6)
     return t
+
+
+class FleetLink:
+    """A `Fleet` and fake PX4s joined by real bytes on an explicit clock, for tests that step
+    the lifecycle or the policy without a session: ``telemetry(t)`` moves one step of every
+    vehicle's telemetry in, ``deliver(t)`` moves the fleet's outbox out and the replies in,
+    ``hold_setpoints(t)`` streams a hold-in-place position setpoint to the given vehicles
+    (the session's job in a real run)."""
+
+    def __init__(self, fleet, vehicles: list[FakePx4], dt: float = 0.05) -> None:
+        self.fleet = fleet
+        self.by_id = {v.sys_id: v for v in vehicles}
+        self.dt = dt
+        self._packer = Packer(245, 190)
+        self._parser = FrameParser()
+
+    def _handle(self, raw: bytes, t: float, sys_id: int) -> None:
+        for frame in self._parser.feed_datagram(raw):
+            self.fleet.handle(frame.msg, t, source=("udp", sys_id))
+
+    def telemetry(self, t: float) -> None:
+        for v in self.by_id.values():
+            for raw in v.step(t, self.dt):
+                self._handle(raw, t, v.sys_id)
+
+    def deliver(self, t: float) -> None:
+        for sid, msg in self.fleet.take_outbox():
+            for reply in self.by_id[sid].receive(self._packer.pack(msg), t):
+                self._handle(reply, t, sid)
+
+    def hold_setpoints(self, t: float, sys_ids) -> None:
+        from gcs_swarm.vehicles.setpoints import encode_setpoint, position_velocity_setpoint
+
+        for sid in sys_ids:
+            v = self.fleet.vehicles[sid]
+            if v.frame is not None and v.pos_enu_m is not None:
+                sp = position_velocity_setpoint(v.frame, v.pos_enu_m, np.zeros(3))
+                self.fleet.send(sid, encode_setpoint(sp, sid, 1, int(t * 1e3)))

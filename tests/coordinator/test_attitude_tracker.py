@@ -90,3 +90,30 @@ def test_vehicle_outside_the_partition_holds_its_point() -> None:
     below = tracker.commands(0.0, [4], np.array([[5.0, 5.0, 2.0]]), np.zeros((1, 3)), level,
                              hold)[0]
     assert below.thrust_norm > X500_THRUST.hover_thrust_norm  # climbs back
+
+
+class _Tuned:
+    """A vehicle's own tuning, as its lifecycle gives it (hover thrust, yaw policy)."""
+
+    def __init__(self, hover_thrust_norm: float | None, attitude_yaw_enu_rad: float) -> None:
+        self.hover_thrust_norm = hover_thrust_norm
+        self.attitude_yaw_enu_rad = attitude_yaw_enu_rad
+
+
+def test_each_vehicle_hovers_at_its_own_thrust_and_holds_its_autopilots_heading() -> None:
+    mission = _mission([[0.0, 0.0, 2.0]])
+    loop = ControlLoop(mission)
+    tuned = {1: _Tuned(0.45, 0.0), 2: _Tuned(None, np.pi / 2)}  # 3: no lifecycle
+    tracker = AttitudeTracker(mission, loop.motion, loop.safety, tuning=tuned.get)
+    tracker.set_targets(0.0, (), np.empty((0, 3)))
+    hold = {i: np.array([5.0 * i, 5.0, 3.0]) for i in (1, 2, 3)}
+    pos = np.array([hold[i] for i in (1, 2, 3)])
+    out = tracker.commands(0.0, [1, 2, 3], pos, np.zeros((3, 3)), np.tile(np.eye(3), (3, 1, 1)),
+                           hold)
+    # at rest on its hold point a vehicle needs exactly its hover thrust
+    assert out[0].thrust_norm == pytest.approx(0.45)
+    assert out[1].thrust_norm == pytest.approx(X500_THRUST.hover_thrust_norm)
+    assert out[2].thrust_norm == pytest.approx(X500_THRUST.hover_thrust_norm)
+    # body x (forward) along the heading: east for yaw 0, north for pi/2
+    np.testing.assert_allclose(out[0].rot_enu_flu[:, 0], [1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(out[1].rot_enu_flu[:, 0], [0, 1, 0], atol=1e-12)
