@@ -90,17 +90,22 @@ class Fleet:
         return cmd
 
     def read_param(self, sys_id: int, name: str, now_s: float) -> ParamRead:
-        """Start reading a parameter of a vehicle."""
-        req, msgs = self.params.read(sys_id, 1, name, now_s)
+        """Start reading a parameter of a vehicle (in its autopilot's encoding)."""
+        req, msgs = self.params.read(sys_id, 1, name, now_s, bytewise=self._bytewise(sys_id))
         self._outbox.extend((sys_id, m) for m in msgs)
         return req
 
     def write_param(self, sys_id: int, name: str, value: float, param_type: int,
                     now_s: float) -> ParamRead:
         """Start setting a parameter of a vehicle (the echo completes it)."""
-        req, msgs = self.params.write(sys_id, 1, name, value, param_type, now_s)
+        req, msgs = self.params.write(sys_id, 1, name, value, param_type, now_s,
+                                      bytewise=self._bytewise(sys_id))
         self._outbox.extend((sys_id, m) for m in msgs)
         return req
+
+    def _bytewise(self, sys_id: int) -> bool:
+        proxy = self.vehicles.get(sys_id)
+        return True if proxy is None else proxy.strategy.params_bytewise
 
     def send(self, sys_id: int, msg: MAVLinkMessage) -> None:
         """Queue any message for a vehicle (setpoints, message-interval requests)."""

@@ -1,8 +1,10 @@
 """Read named parameters (PARAM_REQUEST_READ -> PARAM_VALUE) with retries and a deadline.
 
 Sans-IO like `commands`: ``read(...)`` returns the requests to transmit, ``handle_value``
-takes PARAM_VALUE, ``poll(now_s)`` resends and times out. Integer parameters arrive
-byte-wise encoded (the int's bits in the float field), as PX4 sends them and MAVSDK reads them.
+takes PARAM_VALUE, ``poll(now_s)`` resends and times out. Integer parameters travel
+byte-wise encoded (the int's bits in the float field), as PX4 sends them and MAVSDK reads them;
+a read or write with ``bytewise=False`` uses the plain float value instead (C-cast: ArduPilot's
+encoding; the vehicle's autopilot strategy says which).
 """
 
 from __future__ import annotations
@@ -17,20 +19,21 @@ MAV_PARAM_TYPE_REAL32 = 9
 _INT_TYPES = {1: "<B", 2: "<b", 3: "<H", 4: "<h", 5: "<I", 6: "<i"}
 
 
-def decode_param_value(value: float, param_type: int) -> float:
-    """The numeric value of a byte-wise encoded PARAM_VALUE field."""
+def decode_param_value(value: float, param_type: int, bytewise: bool = True) -> float:
+    """The numeric value of a PARAM_VALUE field (byte-wise encoded, or a plain float)."""
     fmt = _INT_TYPES.get(param_type)
-    if fmt is None:
+    if fmt is None or not bytewise:
         return float(value)
     raw = struct.pack("<f", value)
     size = struct.calcsize(fmt)
     return float(struct.unpack(fmt, raw[:size])[0])
 
 
-def encode_param_value(value: float, param_type: int) -> float:
-    """The wire float of a value: byte-wise for integer types (PX4's convention)."""
+def encode_param_value(value: float, param_type: int, bytewise: bool = True) -> float:
+    """The wire float of a value: byte-wise for integer types (PX4's convention), else the
+    value as a float."""
     fmt = _INT_TYPES.get(param_type)
-    if fmt is None:
+    if fmt is None or not bytewise:
         return float(value)
     raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
     return float(struct.unpack("<f", raw)[0])
@@ -49,6 +52,8 @@ class ParamRead:
     tries: int = 0
     set_value: float | None = None
     param_type: int = MAV_PARAM_TYPE_REAL32
+    #: integers byte-wise in the float field (PX4), else as a plain float (ArduPilot)
+    bytewise: bool = True
     _deadline_s: float = field(default=math.inf, repr=False)
 
     @property
@@ -61,7 +66,8 @@ class ParamRead:
         if self.set_value is not None:
             return mavlink2.MAVLink_param_set_message(
                 self.target_system, self.target_component, self.name.encode("ascii"),
-                encode_param_value(self.set_value, self.param_type), self.param_type)
+                encode_param_value(self.set_value, self.param_type, self.bytewise),
+                self.param_type)
         return mavlink2.MAVLink_param_request_read_message(
             self.target_system, self.target_component, self.name.encode("ascii"), -1
         )
@@ -76,25 +82,26 @@ class ParamReader:
         self._pending: dict[tuple[int, str], ParamRead] = {}
 
     def read(
-        self, target_system: int, target_component: int, name: str, now_s: float
+        self, target_system: int, target_component: int, name: str, now_s: float,
+        *, bytewise: bool = True,
     ) -> tuple[ParamRead, list[MAVLinkMessage]]:
         """Start reading ``name``; returns the read and the request to transmit."""
         key = (target_system, name)
         existing = self._pending.get(key)
         if existing is not None:
             return existing, []
-        req = ParamRead(target_system, target_component, name, tries=1)
+        req = ParamRead(target_system, target_component, name, tries=1, bytewise=bytewise)
         req._deadline_s = now_s + self.timeout_s
         self._pending[key] = req
         return req, [req.message()]
 
     def write(
         self, target_system: int, target_component: int, name: str, value: float,
-        param_type: int, now_s: float
+        param_type: int, now_s: float, *, bytewise: bool = True,
     ) -> tuple[ParamRead, list[MAVLinkMessage]]:
         """Start setting ``name`` to ``value``; done when the vehicle echoes PARAM_VALUE."""
         req = ParamRead(target_system, target_component, name, tries=1, set_value=value,
-                        param_type=param_type)
+                        param_type=param_type, bytewise=bytewise)
         req._deadline_s = now_s + self.timeout_s
         self._pending[(target_system, name)] = req
         return req, [req.message()]
@@ -108,7 +115,7 @@ class ParamReader:
         req = self._pending.pop((msg.get_header().srcSystem, name), None)
         if req is None:
             return None
-        req.value = decode_param_value(msg.param_value, int(msg.param_type))
+        req.value = decode_param_value(msg.param_value, int(msg.param_type), req.bytewise)
         return req
 
     def poll(self, now_s: float) -> list[MAVLinkMessage]:

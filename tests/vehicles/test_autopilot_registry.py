@@ -75,3 +75,4 @@ def test_px4_hover_thrust_and_yaw_policy() -> None:
     assert px4.hover_thrust_norm(0.592) == pytest.approx(0.592)
     assert px4.hover_thrust_norm(1.0) is None and px4.hover_thrust_norm(0.05) is None
     assert px4.attitude_yaw_enu_rad == 0.0
+    assert px4.params_bytewise

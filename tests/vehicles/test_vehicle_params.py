@@ -38,3 +38,15 @@ def test_write_without_echo_times_out() -> None:
     r.poll(1.0)
     r.poll(2.0)
     assert req.timed_out and req.value is None
+
+
+def test_c_cast_encoding_sends_and_reads_integers_as_plain_floats() -> None:
+    # ArduPilot's encoding (MAVSDK uses byte-wise for every autopilot but ArduPilot)
+    r = ParamReader(timeout_s=1.0, retries=2)
+    req, (m,) = r.write(2, 1, "FS_GCS_ENABLE", 5, INT32, now_s=0.0, bytewise=False)
+    assert m.param_value == 5.0 and m.param_value != encode_param_value(5, INT32)
+    r.handle_value(_value_msg(2, "FS_GCS_ENABLE", 5.0, INT32))
+    assert req.value == 5
+    read, _ = r.read(2, 1, "WP_YAW_BEHAVIOR", now_s=0.0, bytewise=False)
+    r.handle_value(_value_msg(2, "WP_YAW_BEHAVIOR", 3.0, INT32))
+    assert read.value == 3

@@ -9,10 +9,12 @@ heading held in attitude setpoints (the yaw policy).
 A strategy is chosen from HEARTBEAT.autopilot (MAV_AUTOPILOT) through the registry in
 `autopilots.registry`. Adding ArduPilot means adding one file, `autopilots/ardupilot.py`, with
 a class that implements this Protocol (GUIDED as its setpoint mode, its own custom_mode
-numbers, 0 instead of NaN for unset command parameters, FS_GCS_ENABLE / WP_YAW_BEHAVIOR as
-preflight parameters, MOT_THST_HOVER as hover thrust) decorated with
-``@register_autopilot(MAV_AUTOPILOT_ARDUPILOTMEGA)``; the package imports every module in it,
-and nothing in the coordinator changes.
+numbers, 0 instead of NaN for unset command parameters, parameters as plain floats,
+FS_GCS_ENABLE / WP_YAW_BEHAVIOR as preflight parameters, MOT_THST_HOVER as hover thrust),
+decorated with ``@register_autopilot(MAV_AUTOPILOT_ARDUPILOTMEGA)``; the package imports every
+module in it. The lifecycle's command order is PX4's (arm in the current mode, NAV_TAKEOFF,
+stream, switch to the setpoint mode); ArduPilot takes NAV_TAKEOFF only in GUIDED, so it will
+also need a mode to switch to before arming, which this Protocol does not have yet.
 """
 
 from __future__ import annotations
@@ -93,6 +95,12 @@ class AutopilotStrategy(Protocol):
     @property
     def unset_param(self) -> float:
         """What an unused command parameter is sent as (PX4 NaN, ArduPilot 0)."""
+        ...
+
+    @property
+    def params_bytewise(self) -> bool:
+        """Integer parameters travel byte-wise in PARAM_VALUE's float (PX4), else as a plain
+        float (ArduPilot)."""
         ...
 
     @property

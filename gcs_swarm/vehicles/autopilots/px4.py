@@ -113,6 +113,7 @@ class PX4Strategy:
     supported = True
     setpoint_mode = FlightMode.OFFBOARD
     unset_param = _NAN
+    params_bytewise = True
     hover_thrust_param = "MPC_THR_HOVER"
     attitude_yaw_enu_rad = 0.0
 

@@ -60,6 +60,7 @@ class UnknownAutopilot:
     supported = False
     setpoint_mode = FlightMode.OFFBOARD  # never decoded: in_setpoint_mode stays False
     unset_param = 0.0
+    params_bytewise = True
     hover_thrust_param: str | None = None
     attitude_yaw_enu_rad = 0.0
 
