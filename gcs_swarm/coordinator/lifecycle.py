@@ -275,10 +275,12 @@ class VehicleLifecycle:
         if value is not None:
             self._log(now_s, "info", f"vehicle {self.sys_id}: hover thrust {value:.3f} "
                       f"({read.name})")
-        else:
-            got = "no answer" if read.value is None else f"{read.value:g} out of range"
-            self._log(now_s, "warning", f"vehicle {self.sys_id}: {read.name} {got}: thrust "
+        elif read.value is None:  # the built-in simulator has none: its X500 is the default
+            self._log(now_s, "info", f"vehicle {self.sys_id}: {read.name} no answer: thrust "
                       "normalised with the default hover thrust")
+        else:
+            self._log(now_s, "warning", f"vehicle {self.sys_id}: {read.name} {read.value:g} "
+                      "out of range: thrust normalised with the default hover thrust")
 
     def step_offboard(self, now_s: float) -> bool:
         """Switch to the setpoint mode (resent when refused, or accepted and not shown for

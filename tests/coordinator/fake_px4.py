@@ -207,19 +207,19 @@ class FleetLink:
         self._packer = Packer(245, 190)
         self._parser = FrameParser()
 
-    def _handle(self, raw: bytes, t: float, sys_id: int) -> None:
+    def _handle(self, raw: bytes, t: float) -> None:
         for frame in self._parser.feed_datagram(raw):
-            self.fleet.handle(frame.msg, t, source=("udp", sys_id))
+            self.fleet.handle(frame.msg, t)
 
     def telemetry(self, t: float) -> None:
         for v in self.by_id.values():
             for raw in v.step(t, self.dt):
-                self._handle(raw, t, v.sys_id)
+                self._handle(raw, t)
 
     def deliver(self, t: float) -> None:
         for sid, msg in self.fleet.take_outbox():
             for reply in self.by_id[sid].receive(self._packer.pack(msg), t):
-                self._handle(reply, t, sid)
+                self._handle(reply, t)
 
     def hold_setpoints(self, t: float, sys_ids) -> None:
         from gcs_swarm.vehicles.setpoints import encode_setpoint, position_velocity_setpoint

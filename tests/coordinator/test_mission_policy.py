@@ -12,7 +12,6 @@ from fake_px4 import FakePx4, FleetLink, spawn_origin
 from gcs_swarm.coordinator.lifecycle import VehicleState
 from gcs_swarm.coordinator.phases import Phase, PhaseConfig
 from gcs_swarm.coordinator.policy import MissionPolicy
-from gcs_swarm.mavlink import FrameParser
 from gcs_swarm.mission.domain import (
     BarrierTask,
     ControlConfig,
@@ -168,14 +167,23 @@ def test_every_vehicle_lost_in_run_aborts_and_counts_them_lost() -> None:
     assert sorted(p.lost_ids) == [1, 2] and "every vehicle lost" in run.texts
 
 
-def test_a_system_id_heard_from_two_addresses_aborts_as_bad_input() -> None:
+def test_a_system_id_shared_by_two_vehicles_aborts_as_bad_input() -> None:
     run = Run(1, [[1.0, -2.0, 0.0]], PhaseConfig(connect_timeout_s=5.0))
     run.until(lambda: 1 in run.fleet.vehicles, 2.0)
-    parser = FrameParser()
-    for raw in run.fakes[0].step(run.t + 1.0, DT):  # its heartbeat, from another address
-        for frame in parser.feed_datagram(raw):
-            run.fleet.handle(frame.msg, run.t, source=("udp", "elsewhere"))
+    run.fleet.duplicates.add(1)  # what the core's path table reports
     run.until(lambda: run.policy.finished, 1.0)
     p = run.policy
     assert p.phase is Phase.ABORTED and p.exit_code == 2  # EXIT_BAD_INPUT
     assert "duplicate system id 1: heard from two links/addresses" in run.texts
+    assert run.commands_sent() == 0
+
+
+def test_an_abort_ends_at_once_without_an_end_action() -> None:
+    run = Run(2, [[1.0, -2.0, 0.0], [4.0, -2.0, 0.0]], PhaseConfig(connect_timeout_s=5.0))
+    run.until(run.phase_is(Phase.RUN), 200.0)
+    before = run.commands_sent()
+    run.policy.abort(run.t, "the simulator is gone")
+    p = run.policy
+    assert p.phase is Phase.ABORTED and p.exit_code == 1
+    run.until(lambda: True, 1.0)
+    assert run.commands_sent() == before  # nothing was commanded

@@ -227,14 +227,16 @@ def test_unknown_hover_thrust_leaves_the_default_and_says_so() -> None:
     assert lc.hover_read is not None and not lc.hover_read.done  # preflight did not wait
     b.to_member()
     assert lc.hover_thrust_norm is None
-    assert any("MPC_THR_HOVER no answer" in s for s in b.texts)
+    assert ("info", "vehicle 1: MPC_THR_HOVER no answer: thrust normalised with the default "
+            "hover thrust") in [(lvl, s) for _, lvl, s in b.events]
 
 
 def test_hover_thrust_out_of_the_autopilots_range_is_ignored() -> None:
     b = Bench(read_hover_thrust=True, params={"MPC_THR_HOVER": 0.95})  # PX4 allows 0.1..0.8
     b.to_member()
     assert b.lc.hover_thrust_norm is None
-    assert any("MPC_THR_HOVER 0.95 out of range" in s for s in b.texts)
+    assert any(lvl == "warning" and "MPC_THR_HOVER 0.95 out of range" in s
+               for _, lvl, s in b.events)
 
 
 def test_dropped_vehicle_landed_on_take_off_timeout() -> None:
