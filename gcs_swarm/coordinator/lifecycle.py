@@ -70,6 +70,7 @@ class VehicleLifecycle:
         self.fleet = fleet
         self.config = config
         self._log = log
+        self._proxy: VehicleProxy | None = fleet.vehicles.get(sys_id)
         self._read_hover_thrust = read_hover_thrust
         self.state = VehicleState.CONNECT
         #: why the vehicle left the mission (None while it takes part); kept after the end
@@ -95,8 +96,11 @@ class VehicleLifecycle:
 
     @property
     def vehicle(self) -> VehicleProxy:
-        """The vehicle's telemetry proxy."""
-        return self.fleet.vehicles[self.sys_id]
+        """The vehicle's telemetry proxy (the fleet makes one per system id, once)."""
+        proxy = self._proxy
+        if proxy is None:
+            proxy = self._proxy = self.fleet.vehicles[self.sys_id]
+        return proxy
 
     @property
     def active(self) -> bool:
@@ -119,9 +123,9 @@ class VehicleLifecycle:
         """From OFFBOARD to RUN: the vehicle gets setpoints (the control output as a member, a
         hold-in-place otherwise). A dropped vehicle still airborne and heard keeps them, so
         that it can return to its setpoint mode (re-integration), unless a pilot took it."""
-        if self.active:
+        if self.dropped is None:
             return True
-        if self.dropped is None or self.dropped.startswith("pilot"):
+        if self.dropped.startswith("pilot"):
             return False
         v = self.vehicle
         return v.armed and v.connected and v.landed_state != LANDED_ON_GROUND
@@ -312,16 +316,26 @@ class VehicleLifecycle:
         """Drop a member that cannot fly the task any more (returns why), re-integrate a
         dropped vehicle that is fit again, and switch a vehicle whose link came back to its
         setpoint mode."""
-        reason = self._health_now(now_s)
-        v = self.vehicle
-        if self.active and reason is not None:
-            self.drop(now_s, reason)
+        v = self._proxy or self.vehicle
+        # `_unfit`, re-evaluated only when a health message arrived (the link age is the one
+        # input that changes with time alone): every tick reads every vehicle
+        if v.is_lost(now_s, self.config.link_timeout_s):
+            self._health_seq = -1
+            reason: str | None = LINK_LOST
+        else:
+            if v.status_seq != self._health_seq:
+                self._health_seq = v.status_seq
+                self._health = self._unfit(now_s)
+            reason = self._health
+        if self.dropped is None:  # a member: the every-tick path
+            if reason is not None:
+                self.drop(now_s, reason)
             return reason
-        if not self.active and reason is None and self.was_member:
+        if reason is None and self.was_member:
             self.dropped = None
             self.state = VehicleState.MEMBER
             self._log(now_s, "info", f"vehicle {self.sys_id} is back: re-integrated")
-        elif (not self.active and self.dropped == LINK_LOST
+        elif (self.dropped == LINK_LOST
               and not v.is_lost(now_s, self.config.link_timeout_s) and v.armed
               and not v.failsafe and v.mode not in PILOT_MODES and v.in_air
               and self._switch_due(now_s)):
@@ -336,18 +350,6 @@ class VehicleLifecycle:
         cmd = self.mode_cmd
         return cmd is None or cmd.failed or (
             cmd.done and now_s - (cmd.finished_s or now_s) > self.config.offboard_recheck_s)
-
-    def _health_now(self, now_s: float) -> str | None:
-        """`_unfit`, re-evaluated only when a health message arrived (the link age is the one
-        input that changes with time alone): every tick reads every vehicle."""
-        v = self.vehicle
-        if v.is_lost(now_s, self.config.link_timeout_s):
-            self._health_seq = -1
-            return LINK_LOST
-        if v.status_seq != self._health_seq:
-            self._health_seq = v.status_seq
-            self._health = self._unfit(now_s)
-        return self._health
 
     def _unfit(self, now_s: float) -> str | None:
         cfg, v = self.config, self.vehicle

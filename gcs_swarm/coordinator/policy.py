@@ -80,7 +80,7 @@ class MissionPolicy:
 
     def active_ids(self) -> list[int]:
         """Vehicles still part of the mission."""
-        return sorted(i for i, p in self.plans.items() if p.active)
+        return sorted(i for i, p in self.plans.items() if p.dropped is None)
 
     def partition_ids(self) -> list[int]:
         """Vehicles that take part in the partition this tick (JOIN and RUN)."""
@@ -92,7 +92,7 @@ class MissionPolicy:
         """Vehicles that must receive setpoints now (partition members get the control
         output; the others get a hold-in-place setpoint that keeps the signal alive)."""
         if self.phase in (Phase.OFFBOARD, Phase.JOIN, Phase.RUN):
-            return sorted(i for i, p in self.plans.items() if p.streams)
+            return sorted(i for i, p in self.plans.items() if p.dropped is None or p.streams)
         if self.phase is Phase.END:
             return [i for i, p in self.plans.items() if p.streams_at_end]
         return []
@@ -356,7 +356,7 @@ class MissionPolicy:
         for plan in self.plans.values():
             if plan.watch_health(now_s) is not None and plan.sys_id not in self.lost_ids:
                 self.lost_ids.append(plan.sys_id)
-        if not self.active_ids():
+        if all(p.dropped is not None for p in self.plans.values()):
             self._abort(now_s, "every vehicle lost", EXIT_NOT_COMPLETED, end_action=True)
 
     def _below_quorum(self, now_s: float, stage: str) -> bool:
