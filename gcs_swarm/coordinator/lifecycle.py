@@ -77,6 +77,9 @@ class VehicleLifecycle:
         self.dropped: str | None = None
         #: it was in its setpoint mode once (only such a vehicle is re-integrated)
         self.was_member = False
+        #: the control could not command it (e.g. a non-finite setpoint): landed, never
+        #: re-integrated
+        self.faulted = False
         self.params: dict[str, ParamRead] = {}
         self.hover_read: ParamRead | None = None
         self._hover_thrust_norm: float | None = None
@@ -122,10 +125,11 @@ class VehicleLifecycle:
     def streams(self) -> bool:
         """From OFFBOARD to RUN: the vehicle gets setpoints (the control output as a member, a
         hold-in-place otherwise). A dropped vehicle still airborne and heard keeps them, so
-        that it can return to its setpoint mode (re-integration), unless a pilot took it."""
+        that it can return to its setpoint mode (re-integration), unless a pilot took it or
+        the control faulted on it."""
         if self.dropped is None:
             return True
-        if self.dropped.startswith("pilot"):
+        if self.faulted or self.dropped.startswith("pilot"):
             return False
         v = self.vehicle
         return v.armed and v.connected and v.landed_state != LANDED_ON_GROUND
@@ -331,7 +335,7 @@ class VehicleLifecycle:
             if reason is not None:
                 self.drop(now_s, reason)
             return reason
-        if reason is None and self.was_member:
+        if reason is None and self.was_member and not self.faulted:
             self.dropped = None
             self.state = VehicleState.MEMBER
             self._log(now_s, "info", f"vehicle {self.sys_id} is back: re-integrated")
@@ -373,20 +377,24 @@ class VehicleLifecycle:
         """Forget an end action in progress (an abort starts it afresh)."""
         self.end_cmd = None
 
-    def step_end(self, now_s: float, action: EndAction) -> bool:
+    def step_end(self, now_s: float, action: EndAction, *, stopping: bool = False) -> bool:
         """Run the mission's end action (``land``, ``rtl`` or ``hold``; a disarm for a
         vehicle on the ground), retried when refused. True while it is in progress (a land
-        or return lasts until touchdown and auto-disarm)."""
+        or return lasts until touchdown and auto-disarm). ``stopping``: the mission was
+        stopped or aborted, so a vehicle whose arming may still be under way is disarmed
+        too (it may have armed since its last heartbeat)."""
         v = self.vehicle
         if v.is_lost(now_s, self.config.link_timeout_s) or not v.strategy.supported:
             return False
         cmd = self.end_cmd
         if cmd is None:
-            if not v.armed:
+            arming = (stopping and self.arm_cmd is not None and self.takeoff_cmd is None
+                      and not v.in_air)
+            if not v.armed and not arming:
                 self.state = VehicleState.LANDED
                 return False
             strategy = v.strategy
-            if not v.in_air and v.landed_state == LANDED_ON_GROUND:
+            if not v.armed or (not v.in_air and v.landed_state == LANDED_ON_GROUND):
                 spec, label = strategy.arm(False), "disarm"
             elif action == "land":
                 spec, label = strategy.land(), "land"
@@ -410,6 +418,17 @@ class VehicleLifecycle:
         return cmd.label in ("land", "rtl")  # wait for touchdown and auto-disarm
 
     # ---- any state ---------------------------------------------------------------------
+
+    def fault(self, now_s: float, reason: str) -> None:
+        """The control cannot command this vehicle (e.g. its setpoint was not finite): out of
+        the mission for good, and landed."""
+        if self.faulted:
+            return
+        self.faulted = True
+        if self.active:
+            self.drop(now_s, f"control fault: {reason}", land=True)
+        elif self.vehicle.armed:
+            self._command(self.vehicle.strategy.land(), "land", now_s)
 
     def drop(self, now_s: float, reason: str, *, land: bool = False,
              hold: bool = False) -> None:

@@ -149,16 +149,32 @@ class MissionPolicy:
         handler(now_s)
 
     def stop(self, now_s: float, reason: str) -> None:
-        """Operator stop (Ctrl-C, SIGTERM): run the end action now, then ABORTED."""
+        """Operator stop (Ctrl-C, SIGTERM): run the end action now, then ABORTED. Commands
+        still pending (arm, take-off, mode) are cancelled first, so none is retried after
+        the end action; a vehicle whose arming may still be under way is disarmed."""
         if self.finished or self._aborting:
             return
         self._log(now_s, "warning", f"stopping: {reason}")
         self._aborting = True
         self.exit_code = EXIT_NOT_COMPLETED
+        if self.phase is Phase.END:
+            return  # the end action is under way already: keep waiting for it
+        self.fleet.commands.cancel_all(now_s)
         self._enter(now_s, Phase.END)
 
-    def abort(self, now_s: float, reason: str) -> None:
-        """ABORTED at once, exit 1, no end action (nothing left to command)."""
+    def fault(self, now_s: float, sys_id: int, reason: str) -> None:
+        """The control cannot command vehicle ``sys_id`` (e.g. its setpoint was not finite):
+        drop it for good and land it (its lifecycle); it counts as lost; the others fly on."""
+        plan = self.plans.get(sys_id)
+        if plan is None or plan.faulted:
+            return
+        if sys_id not in self.lost_ids:
+            self.lost_ids.append(sys_id)
+        plan.fault(now_s, reason)
+
+    def fail(self, now_s: float, reason: str) -> None:
+        """A fault outside the machine's control (the caller has sent every vehicle its end
+        command): log it and stop at once, ABORTED with exit status 1."""
         if not self.finished:
             self._abort(now_s, reason, EXIT_NOT_COMPLETED)
 
@@ -336,7 +352,7 @@ class MissionPolicy:
         action = self.mission.end_action
         busy = False
         for plan in self.plans.values():
-            busy = plan.step_end(now_s, action) or busy
+            busy = plan.step_end(now_s, action, stopping=self._aborting) or busy
         if busy and self._elapsed_s(now_s) < self.config.end_timeout_s:
             return
         if busy:

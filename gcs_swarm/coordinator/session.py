@@ -420,7 +420,7 @@ class CoordinatorSession:
 
     def _fault_vehicle(self, now_s: float, sys_id: int, what: str) -> None:
         """The control produced something for ``sys_id`` that must not be sent: logged once,
-        and the phase machine drops and lands it (`MissionPhases.fault`)."""
+        and the phase machine drops and lands it (`MissionPolicy.fault`)."""
         plan = self.phases.plans.get(sys_id)
         if plan is not None and plan.faulted:
             return

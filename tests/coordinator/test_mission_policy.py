@@ -178,11 +178,11 @@ def test_a_system_id_shared_by_two_vehicles_aborts_as_bad_input() -> None:
     assert run.commands_sent() == 0
 
 
-def test_an_abort_ends_at_once_without_an_end_action() -> None:
+def test_a_failure_ends_at_once_without_an_end_action() -> None:
     run = Run(2, [[1.0, -2.0, 0.0], [4.0, -2.0, 0.0]], PhaseConfig(connect_timeout_s=5.0))
     run.until(run.phase_is(Phase.RUN), 200.0)
     before = run.commands_sent()
-    run.policy.abort(run.t, "the simulator is gone")
+    run.policy.fail(run.t, "the simulator is gone")
     p = run.policy
     assert p.phase is Phase.ABORTED and p.exit_code == 1
     run.until(lambda: True, 1.0)
