@@ -38,6 +38,9 @@ PILOT_MODES = frozenset(
 #: again (the others wait for it to come back on its own)
 LINK_LOST = "heartbeat lost"
 
+#: a disarm accepted but not shown by the vehicle's 1 Hz HEARTBEAT this long after is resent, s
+DISARM_CONFIRM_S = 2.5
+
 LogFn = Callable[[float, Level, str], None]
 
 
@@ -415,6 +418,13 @@ class VehicleLifecycle:
         if not v.armed:
             self.state = VehicleState.LANDED
             return False
+        if cmd.label == "disarm":
+            # accepted, not yet shown by a HEARTBEAT: wait for it; a vehicle that got into
+            # the air meanwhile (stopped in take-off) is landed instead, and a disarm the
+            # HEARTBEAT never confirms is sent again
+            if v.in_air or now_s - (cmd.finished_s or now_s) > DISARM_CONFIRM_S:
+                self.end_cmd = None
+            return True
         return cmd.label in ("land", "rtl")  # wait for touchdown and auto-disarm
 
     # ---- any state ---------------------------------------------------------------------
