@@ -68,12 +68,13 @@ def _fly_all(runs: dict[str, tuple[Path, object, int]],
 
 def test_trajectory_is_byte_identical_at_speed_1_10_and_max(tmp_path) -> None:
     """The crop field's first 15 s of task (take-off, join, the first strip) in each setpoint
-    form, flown at 1x, 10x and as fast as possible, all nine flights at once: per form, the
-    same bytes."""
+    form, flown at 1x, 10x and as fast as possible at once: per form, the same bytes."""
     speeds = {"x1": 1.0, "x10": 10.0, "max": "max"}
-    missions = {form: _crop_field(tmp_path, form, duration_s=15) for form in FORMS}
-    runs = _fly_all({f"{form}-{name}": (missions[form], speed, 3)
-                     for form in FORMS for name, speed in speeds.items()}, tmp_path)
+    runs = {}
+    for form in FORMS:  # a form's three flights at once (nine would start slower than the
+        mission = _crop_field(tmp_path, form, duration_s=15)  # simulator's ready timeout)
+        runs.update(_fly_all({f"{form}-{name}": (mission, speed, 3)
+                              for name, speed in speeds.items()}, tmp_path))
     for form in FORMS:
         traj = {name: (tmp_path / f"{form}-{name}" / "trajectory.csv").read_bytes()
                 for name in speeds}

@@ -50,10 +50,12 @@ def test_crop_field_is_covered_with_the_papers_turns(reference_flight, form) -> 
     for a, b in zip(turns[0::2], turns[1::2], strict=True):  # the steps to the next strip
         vx, vy = _swarm_velocity(data, a + 3, b - 1)
         assert vx > 0.5 and abs(vy) < 0.3, (a, vx, vy)
-    # each strip's end: the swarm's northward speed changes sign within 3 s of the turn; the
-    # attitude form (section 8's tracking law through PX4's attitude loop) sways a little more
-    # across the strip step (measured up to 0.31 m/s) than the velocity and position forms
-    still = 0.4 if form == "attitude" else 0.3
+    # each strip's end: the swarm's northward speed changes sign within 3 s of the turn, and
+    # is below 0.4 m/s 5-8 s after it. Since the stand-in follows PX4 (its take-off, velocity
+    # response and EKF-like estimate error; tests/px4/test_stand_in_calibration.py), the
+    # velocity form's swarm, like the attitude form's before, is still catching up with F at
+    # up to 0.31 m/s across the strip step
+    still = 0.4
     t = np.unique(data[:, 0])
     vy_t = np.array([data[data[:, 0] == ti, 6].mean() for ti in t])
     for corner, sign in ((turns[0], 1), (turns[2], -1), (turns[4], 1)):

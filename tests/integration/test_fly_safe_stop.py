@@ -47,8 +47,10 @@ EXIT_AFTER_SIGNAL_S = 30.0
 #: PX4's MPC_LAND_SPEED 0.7 m/s below MPC_LAND_ALT2: a landing takes >= 4 / 0.7 = 5.7 s
 LAND_SPEED_M_S = 0.7
 TAKEOFF_Z_M = 4.0
-#: "on the ground": PX4 reports landed within its land detector's few cm of the ground
-GROUND_Z_M = 0.3
+#: "on the ground" in LOCAL_POSITION_NED z: PX4's EKF altitude after landing is off by up to
+#: 0.6 m (measured on PX4 v1.16 SIH; the stand-in's estimate error, sim_bridge/autopilot/
+#: estimator.py, reproduces it), against 4 m of take-off altitude
+GROUND_Z_M = 1.0
 INJECT_NAN_AT_TASK_S = 5.0
 
 
