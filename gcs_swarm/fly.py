@@ -120,15 +120,14 @@ class FlyApp:
         for t in self.transports:
             await t.close()
 
-    async def run(self, stop: asyncio.Event,
-                  view: Callable[[], None] | None = None) -> int:
+    async def run(self, view: Callable[[], None] | None = None) -> int:
         """Fly until the session is finished; ``view`` is called every VIEW_PERIOD_S."""
         if not self._opened:
             await self.open()
         try:
             async with asyncio.TaskGroup() as tg:
                 control = self._lockstep if self.core.lockstep is not None else self._free
-                tg.create_task(control(stop))
+                tg.create_task(control())
                 if view is not None:
                     tg.create_task(self._view(view))
         finally:
@@ -142,7 +141,7 @@ class FlyApp:
             await asyncio.sleep(VIEW_PERIOD_S)
         view()
 
-    async def _free(self, stop: asyncio.Event) -> None:
+    async def _free(self) -> None:
         """Free-running: tick whenever the clock reaches the core's timer. Between ticks
         the wait is the wall time the remaining mission time takes, re-read after every wake
         (a clock that follows a lagging simulator stretches it); the core skips missed ticks,
@@ -150,8 +149,6 @@ class FlyApp:
         core, clock = self.core, self.clock
         while not core.finished:
             now = clock.now_s()
-            if stop.is_set():
-                core.stop(now, "operator stop")
             due = core.next_timer()
             if due is not None and now >= due:
                 core.handle_timer(now)
@@ -160,7 +157,7 @@ class FlyApp:
             wait = clock.wall_s(due - now) if due is not None else REGRANT_WALL_S
             await asyncio.sleep(min(max(wait, 0.0), REGRANT_WALL_S))
 
-    async def _lockstep(self, stop: asyncio.Event) -> None:
+    async def _lockstep(self) -> None:
         """Lockstep: tick as soon as the simulator has stepped to the next tick, then send
         the commands and the next grant. Wall time only bounds the waits: grants are sent
         again after REGRANT_WALL_S without progress, and a simulator silent for
@@ -187,8 +184,6 @@ class FlyApp:
                 core.regrant()
                 self.flush()
                 continue
-            if stop.is_set():
-                core.stop(due, "operator stop")
             await self._finish_pending_work()
             core.handle_timer(due)
             self.flush()
@@ -414,7 +409,6 @@ def run_fly(args: argparse.Namespace) -> int:
             return True
 
         async def main() -> tuple[int, StopReport | None]:
-            stop = asyncio.Event()  # the app's own stop input (unused: `supervise` stops)
             # everything loaded so far (numpy, scipy, pymavlink, the mission) lives for the
             # whole run: out of the collector's reach, a full collection cannot pause the
             # control loop for tens of ms (at --speed 5, 0.2 s of wall time is PX4's 1 s
@@ -438,7 +432,7 @@ def run_fly(args: argparse.Namespace) -> int:
                             session, clock.now_s(), stops.received[0], stop_timeout_s)
                     sim_exit = asyncio.ensure_future(sim.wait_exit())
                 with view:
-                    run = asyncio.ensure_future(app.run(stop, view.refresh))
+                    run = asyncio.ensure_future(app.run(view.refresh))
                     report = await supervise(run, session, clock.now_s, stops,
                                              timeout_s=stop_timeout_s, sim_exit=sim_exit,
                                              on_poll=poll)

@@ -176,10 +176,6 @@ class CoordinatorCore:
         if self.lockstep is not None:
             self._queue(self.lockstep.grants(), self.lockstep.now_s)
 
-    def stop(self, now_s: float, reason: str) -> None:
-        """Operator stop: the session runs the end action, then ABORTED."""
-        self.session.stop(now_s, reason)
-
     @property
     def finished(self) -> bool:
         """The mission is DONE or ABORTED."""
@@ -203,11 +199,10 @@ class CoordinatorCore:
         path; a message for a system id never heard is dropped and counted."""
         if not msgs:
             return
-        now = now_s
         route = self.paths.route
         routed: list[tuple[Path, MAVLinkMessage]] = []
         for sid, msg in msgs:
-            path = route(sid, now)
+            path = route(sid, now_s)
             if path is None:
                 self.unroutable += 1
                 continue
