@@ -59,9 +59,11 @@ def _fly_all(runs: dict[str, tuple[Path, object, int]],
     done = {}
     for name, (proc, out) in procs.items():
         try:
-            proc.communicate(timeout=FLIGHT_WALL_S)  # (reads its pipes: it never blocks)
+            _, stderr = proc.communicate(timeout=FLIGHT_WALL_S)  # (reads its pipes: no block)
         finally:
             stop(proc)
+        if not (out / "summary.json").exists():  # say why, rather than a missing file later
+            pytest.fail(f"{name}: exit {proc.returncode} without outputs: {stderr[-2000:]}")
         done[name] = (proc.returncode, out)
     return done
 

@@ -115,7 +115,8 @@ def test_px4_instance_killed_is_dropped_and_survivors_finish(px4_sitl, netns) ->
 
 def test_coordinator_killed_px4_leaves_offboard_and_holds(px4_sitl, netns) -> None:
     listen_file = netns.work / "listen.jsonl"
-    listener = netns.python("tests/px4/listen.py", "--port", "14550", "--out", str(listen_file))
+    listener = netns.python("tests/px4/listen.py", "--port", "14550", "--out", str(listen_file),
+                            "--heartbeat-hz", "10")  # mode changes timed to 0.1 s
     assert listener.stdout is not None and listener.stdout.readline().strip() == "listening"
     fly, _log, run_wall, _ = _start_crop_field(netns, px4_sitl)
     _sleep_until(run_wall + KILL_AT_TASK_S)
@@ -140,7 +141,8 @@ def test_coordinator_killed_px4_leaves_offboard_and_holds(px4_sitl, netns) -> No
         assert any(r["custom_mode"] == PX4_MODE_OFFBOARD for r in beats if r["t"] < kill_wall)
         left = next(r for r in beats if r["t"] > kill_wall
                     and r["custom_mode"] != PX4_MODE_OFFBOARD)
-        # PX4: COM_OF_LOSS_T = 1 s, left OFFBOARD 1.3-1.6 s after the last setpoint (HEARTBEAT)
+        # the bound; PX4: COM_OF_LOSS_T = 1 s, its log shows the switch 1.1 s after the
+        # last setpoint, heartbeats at 10 Hz show it within 0.1 s of that
         assert left["t"] - kill_wall <= 2.0, (sid, left["t"] - kill_wall)
         # fly's preflight wrote COM_OBL_RC_ACT = 5 (Hold): PX4 brakes and holds altitude
         assert left["custom_mode"] == PX4_MODE_HOLD
