@@ -204,6 +204,15 @@ class FlyApp:
             return
 
 
+def _origin_summary(session: CoordinatorSession) -> dict[str, Any] | None:
+    """The mission frame's origin as flown (WGS-84) and where it came from."""
+    origin = session.fleet.mission_origin
+    if origin is None:
+        return None
+    return {"lat_deg": origin.lat_deg, "lon_deg": origin.lon_deg, "alt_m": origin.alt_m,
+            "source": session.phases.origin_source}
+
+
 def write_fly_outputs(out: Path, session: CoordinatorSession, *,
                       extra: dict[str, Any] | None = None, plots: bool = True) -> dict[str, Any]:
     """summary.json, trajectory.csv (telemetry, mission frame, task time) and the plots of
@@ -221,6 +230,7 @@ def write_fly_outputs(out: Path, session: CoordinatorSession, *,
         "min_separation_flight_m": sep if np.isfinite(sep) else None,
         "vehicles_dropped": ph.lost_ids,
         "events": [f"{e.t_s:.2f} {e.phase.value} {e.level}: {e.text}" for e in ph.events],
+        "mission_origin": _origin_summary(session),
         **(extra or {}),
     }
     replanner = session.loop.replanner
@@ -268,6 +278,9 @@ class FlyPlan:
     speed: float
     out: Path
     lockstep: bool = False
+    #: where the mission origin comes from when fly decides it (PX4's default for the
+    #: built-in simulator); None: the mission's ``origin:``, or a vehicle's home later
+    origin_source: str | None = None
 
 
 def parse_speed(value: object) -> float:
@@ -297,8 +310,11 @@ def plan_fly(args: argparse.Namespace, mission: Mission) -> FlyPlan:
     urls = list(getattr(args, "connect", None) or mission.connections)
     lockstep = bool(getattr(args, "lockstep", None))
     sim = None
+    origin_source = None
     if not urls:
         lockstep = getattr(args, "lockstep", None) is not False
+        if mission.origin is None:
+            origin_source = "PX4's default origin (the built-in simulator's)"
         origin = mission.origin or PX4_DEFAULT_ORIGIN
         mission = dataclasses.replace(mission, origin=origin)
         ports = SimPorts(*getattr(args, "sim_ports", None) or (14580, 14540))
@@ -309,7 +325,7 @@ def plan_fly(args: argparse.Namespace, mission: Mission) -> FlyPlan:
     if math.isinf(speed) and not lockstep:
         raise ValueError("--speed max needs a lockstep simulator (the built-in one, or "
                          "--connect to sim-bridge --lockstep with --lockstep)")
-    return FlyPlan(mission, urls, sim, key, speed, out, lockstep)
+    return FlyPlan(mission, urls, sim, key, speed, out, lockstep, origin_source)
 
 
 def make_clock(plan: FlyPlan, gate: LockstepGate | None) -> Clock:
@@ -365,6 +381,8 @@ def run_fly(args: argparse.Namespace) -> int:
             plan.mission, config=config,
             expected_ids=list(range(1, n + 1)) if plan.simulator else None,
             inject_failures=plan.simulator is not None)
+        if plan.origin_source is not None:
+            session.phases.origin_source = plan.origin_source
         gate = (LockstepGate(range(1, n + 1) if plan.simulator else None,
                              1.0 / session.tick_rate_hz) if plan.lockstep else None)
         clock = make_clock(plan, gate)

@@ -46,6 +46,10 @@ class MissionPolicy:
         self.mission = mission
         self._region0_m = None if region0_m is None else np.asarray(region0_m, dtype=float)
         self.fleet = fleet
+        #: where the mission origin came from: the mission's ``origin:``, a vehicle's home,
+        #: or None while it is not known
+        self.origin_source: str | None = ("the mission's origin"
+                                          if fleet.mission_origin is not None else None)
         self.config = config or PhaseConfig()
         self.phase = Phase.CONNECT
         self.phase_since_s = start_s
@@ -188,10 +192,10 @@ class MissionPolicy:
 
     def _step_connect(self, now_s: float) -> None:
         fleet, n, cfg = self.fleet, self.mission.vehicles.count, self.config
-        if fleet.mission_origin is None:
-            self._origin_from_first_home(now_s)
-        ready = [i for i in sorted(fleet.vehicles) if self._ready(fleet.vehicles[i], now_s)]
         timed_out = self._elapsed_s(now_s) >= cfg.connect_timeout_s
+        if fleet.mission_origin is None:
+            self._origin_from_lowest_home(now_s, settle=timed_out)
+        ready = [i for i in sorted(fleet.vehicles) if self._ready(fleet.vehicles[i], now_s)]
         if len(ready) >= n or (timed_out and len(ready) >= self.quorum):
             chosen = ready[:n]
             hover = self.mission.control.setpoint == "attitude"
@@ -213,16 +217,23 @@ class MissionPolicy:
                         f"{cfg.connect_timeout_s:g} s (quorum {self.quorum}): {detail}",
                         EXIT_NOT_COMPLETED)
 
-    def _origin_from_first_home(self, now_s: float) -> None:
-        for sid in sorted(self.fleet.vehicles):
-            home = self.fleet.vehicles[sid].home_lat_lon_alt
-            if home is not None:
-                origin = Origin(*home)
-                self.fleet.set_mission_origin(origin)
-                self._log(now_s, "info",
-                          f"mission origin taken from vehicle {sid}'s home position "
-                          f"({origin.lat_deg:.7f}, {origin.lon_deg:.7f}, {origin.alt_m:.2f} m)")
-                return
+    def _origin_from_lowest_home(self, now_s: float, *, settle: bool) -> None:
+        """A local-frame mission without ``origin:`` is placed at the home of the lowest
+        system id, decided once the mission's vehicle count have reported a home (or at the
+        connect timeout, among those that did): the same vehicles give the same field, in
+        whatever order their homes arrive."""
+        homes = {sid: v.home_lat_lon_alt for sid, v in self.fleet.vehicles.items()
+                 if v.home_lat_lon_alt is not None}
+        if not homes or (len(homes) < self.mission.vehicles.count and not settle):
+            return
+        sid = min(homes)
+        origin = Origin(*homes[sid])  # type: ignore[misc]
+        self.fleet.set_mission_origin(origin)
+        self.origin_source = f"vehicle {sid}'s home"
+        self._log(now_s, "info",
+                  f"mission origin: the home of vehicle {sid}, the lowest system id of "
+                  f"{sorted(homes)} ({origin.lat_deg:.7f}, {origin.lon_deg:.7f}, "
+                  f"{origin.alt_m:.2f} m)")
 
     def _ready(self, v: VehicleProxy, now_s: float) -> bool:
         return not v.is_lost(now_s, self.config.link_timeout_s) and v.pos_enu_m is not None

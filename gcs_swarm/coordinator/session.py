@@ -367,7 +367,7 @@ class CoordinatorSession:
             rows.append(row)
         if not ids:
             return
-        rot, origin = self._frame_stack(ids, frames)  # (N, 3, 3) ENU <- NED, (N, 3)
+        rot, origin = self._frame_stack(ids, frames)  # (N, 3, 3) (NED <- ENU)^T, (N, 3)
         if cmd is not None and not holds:
             vel = cmd.vel_m_s[rows]
             tgt = None if cmd.target_m is None else cmd.target_m[rows]
@@ -433,13 +433,14 @@ class CoordinatorSession:
 
     def _frame_stack(self, ids: list[int], frames: list[VehicleFrame]
                      ) -> tuple[FloatArray, FloatArray]:
-        """The vehicles' rotations ENU <- NED (N, 3, 3) and NED origins (N, 3), stacked once
-        and reused while the streamed vehicles and their frames stay the same."""
+        """The vehicles' linear maps NED <- ENU, transposed (N, 3, 3: row-vector ENU @ it is
+        NED), and NED origins (N, 3), stacked once and reused while the streamed vehicles and
+        their frames stay the same."""
         cached = self._stack
         if (cached is not None and cached[0] == ids
                 and all(map(operator.is_, frames, cached[1]))):
             return cached[2], cached[3]
-        rot = np.array([f.rot_enu_from_ned for f in frames])
+        rot = np.array([f.ned_from_enu.T for f in frames])
         origin = np.array([f.origin_enu_m for f in frames])
         self._stack = (ids, frames, rot, origin)
         return rot, origin

@@ -1,13 +1,19 @@
 """Mission frame (local ENU about the mission origin) <-> one vehicle's local NED frame.
 
-A vehicle's LOCAL_POSITION_NED is relative to its own EKF origin (GPS_GLOBAL_ORIGIN). The map
-vehicle NED -> geodetic -> mission ENU goes through ECEF twice and is therefore exactly affine:
+A vehicle's LOCAL_POSITION_NED is relative to its own EKF origin (GPS_GLOBAL_ORIGIN) in PX4's
+map projection (`gcs_swarm.map_projection`: azimuthal equidistant on a sphere, z = minus the
+altitude above the origin's); the mission frame is a WGS-84 tangent plane (pymap3d). The map
+vehicle NED -> geodetic -> mission ENU is used in its affine form about the vehicle's origin:
 
-    p_enu = R @ p_ned + t
+    p_enu = J @ p_ned + t
 
-with R the rotation vehicle-NED -> ECEF -> mission-ENU and t the vehicle origin in mission ENU.
-Both are computed once per vehicle origin with pymap3d (WGS-84), so per-message conversion is
-one 3x3 matrix product; velocities use R alone.
+with t the vehicle origin in mission ENU and J the map's Jacobian there (central differences of
+the exact map): the WGS-84 rotation NED -> ENU times the ratio of the ellipsoid's radii to the
+projection sphere's (east about 1.003 at mid latitudes). The neglected second-order terms are
+below |p|^2 / R: 1.6 mm at 100 m from the origin, 0.16 m at 1 km (tested against the exact
+map); a tangent-plane NED (no sphere) would be off by 0.3 m at 100 m east. Computed once per
+vehicle origin, so per-message conversion is one 3x3 matrix product; velocities use J alone.
+Attitudes and headings use the pure rotation R (directions, not lengths).
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import numpy as np
 import pymap3d
 from numpy.typing import ArrayLike, NDArray
 
+from gcs_swarm.map_projection import LocalGeodetic, origin_of
 from gcs_swarm.mission.domain import Origin
 
 FloatArray = NDArray[np.float64]
@@ -34,52 +41,68 @@ def _ned_to_enu_rotation(vehicle: Origin, mission: Origin) -> FloatArray:
     return np.array(cols, dtype=float).T
 
 
+#: central-difference step of the Jacobian, m (truncation ~ step^2 / R^2, rounding ~ 1e-12)
+_JACOBIAN_STEP_M = 10.0
+
+
+def exact_enu_from_ned(vehicle_origin: Origin, mission_origin: Origin,
+                       pos_ned_m: ArrayLike) -> FloatArray:
+    """Mission ENU (N, 3) of vehicle-NED points (N, 3) by the exact map: PX4's projection to
+    geodetic, then WGS-84 to the mission's tangent plane (what `VehicleFrame` linearises)."""
+    geo = LocalGeodetic(vehicle_origin.lat_deg, vehicle_origin.lon_deg, vehicle_origin.alt_m)
+    lla = np.array([geo.geodetic_from_ned(*p) for p in np.asarray(pos_ned_m, float).reshape(-1, 3)])
+    e, n, u = pymap3d.geodetic2enu(lla[:, 0], lla[:, 1], lla[:, 2], mission_origin.lat_deg,
+                                   mission_origin.lon_deg, mission_origin.alt_m)
+    return np.stack([e, n, u], axis=1)
+
+
 @dataclass(frozen=True)
 class VehicleFrame:
     """The constant transform between one vehicle's local NED frame and the mission ENU frame.
 
-    ``rot_enu_from_ned`` (3, 3), ``origin_enu_m`` (3,): the vehicle's NED origin in mission ENU.
+    ``enu_from_ned`` (3, 3): J, positions and velocities; ``ned_from_enu``: its inverse;
+    ``rot_enu_from_ned`` (3, 3): the rotation alone, for attitudes and headings;
+    ``origin_enu_m`` (3,): the vehicle's NED origin in mission ENU.
     """
 
     vehicle_origin: Origin
     mission_origin: Origin
     rot_enu_from_ned: FloatArray
+    enu_from_ned: FloatArray
+    ned_from_enu: FloatArray
     origin_enu_m: FloatArray
 
     @classmethod
     def between(cls, vehicle_origin: Origin, mission_origin: Origin) -> VehicleFrame:
         """The transform for a vehicle whose NED origin is ``vehicle_origin`` (WGS-84)."""
         rot = _ned_to_enu_rotation(vehicle_origin, mission_origin)
-        e, n, u = pymap3d.geodetic2enu(
-            vehicle_origin.lat_deg,
-            vehicle_origin.lon_deg,
-            vehicle_origin.alt_m,
-            mission_origin.lat_deg,
-            mission_origin.lon_deg,
-            mission_origin.alt_m,
-        )
-        origin = np.array([e, n, u], dtype=float)
-        rot.setflags(write=False)
-        origin.setflags(write=False)
-        return cls(vehicle_origin, mission_origin, rot, origin)
+        h = _JACOBIAN_STEP_M
+        steps = np.vstack([np.zeros(3), h * np.eye(3), -h * np.eye(3)])
+        f = exact_enu_from_ned(vehicle_origin, mission_origin, steps)
+        origin = f[0]
+        jac = (f[1:4] - f[4:7]).T / (2.0 * h)  # column k: d ENU / d NED_k
+        inv = np.asarray(np.linalg.inv(jac), dtype=np.float64)
+        for a in (rot, jac, inv, origin):
+            a.setflags(write=False)
+        return cls(vehicle_origin, mission_origin, rot, jac, inv, origin)
 
     def pos_enu_from_ned(self, pos_ned_m: ArrayLike) -> FloatArray:
         """Mission-frame ENU metres of vehicle-NED positions, shape (3,) or (N, 3)."""
         p = np.asarray(pos_ned_m, dtype=float)
-        return np.asarray(p @ self.rot_enu_from_ned.T + self.origin_enu_m)
+        return np.asarray(p @ self.enu_from_ned.T + self.origin_enu_m)
 
     def pos_ned_from_enu(self, pos_enu_m: ArrayLike) -> FloatArray:
         """Vehicle-NED metres of mission-frame ENU positions, shape (3,) or (N, 3)."""
         p = np.asarray(pos_enu_m, dtype=float)
-        return np.asarray((p - self.origin_enu_m) @ self.rot_enu_from_ned)
+        return np.asarray((p - self.origin_enu_m) @ self.ned_from_enu.T)
 
     def vec_enu_from_ned(self, vec_ned: ArrayLike) -> FloatArray:
-        """Rotate a free vector (velocity, acceleration) from vehicle NED to mission ENU."""
-        return np.asarray(np.asarray(vec_ned, dtype=float) @ self.rot_enu_from_ned.T)
+        """A free vector (velocity, acceleration) from vehicle NED to mission ENU."""
+        return np.asarray(np.asarray(vec_ned, dtype=float) @ self.enu_from_ned.T)
 
     def vec_ned_from_enu(self, vec_enu: ArrayLike) -> FloatArray:
-        """Rotate a free vector from mission ENU to vehicle NED."""
-        return np.asarray(np.asarray(vec_enu, dtype=float) @ self.rot_enu_from_ned)
+        """A free vector from mission ENU to vehicle NED."""
+        return np.asarray(np.asarray(vec_enu, dtype=float) @ self.ned_from_enu.T)
 
     def rot_ned_frd_from_enu_flu(self, rot_enu_flu: ArrayLike) -> FloatArray:
         """A body attitude (columns = body FLU axes in mission ENU, shape (3, 3) or (N, 3, 3))
@@ -95,12 +118,12 @@ class VehicleFrame:
     def yaw_ned_from_enu(self, yaw_enu_rad: float) -> float:
         """Heading in the vehicle's NED (0 north, + clockwise) of a mission-frame yaw
         (0 east, + counter-clockwise), rad in (-pi, pi]."""
-        d = self.vec_ned_from_enu([np.cos(yaw_enu_rad), np.sin(yaw_enu_rad), 0.0])
+        d = np.array([np.cos(yaw_enu_rad), np.sin(yaw_enu_rad), 0.0]) @ self.rot_enu_from_ned
         return float(np.arctan2(d[1], d[0]))
 
     def yaw_enu_from_ned(self, yaw_ned_rad: float) -> float:
         """Inverse of `yaw_ned_from_enu`."""
-        d = self.vec_enu_from_ned([np.cos(yaw_ned_rad), np.sin(yaw_ned_rad), 0.0])
+        d = self.rot_enu_from_ned @ np.array([np.cos(yaw_ned_rad), np.sin(yaw_ned_rad), 0.0])
         return float(np.arctan2(d[1], d[0]))
 
 
@@ -150,8 +173,8 @@ def rotmat_from_quat_wxyz(quat_wxyz: ArrayLike) -> FloatArray:
 def origin_from_home(
     home_lat_deg: float, home_lon_deg: float, home_alt_m: float, home_ned_m: ArrayLike
 ) -> Origin:
-    """The NED origin of a vehicle that reported HOME_POSITION only: home's geodetic position
-    shifted back by home's local NED coordinates (x, y, z)."""
+    """The NED origin of a vehicle that reported HOME_POSITION only: the point from which PX4's
+    projection puts home's geodetic position at home's local NED coordinates (x, y, z)."""
     x, y, z = (float(v) for v in np.asarray(home_ned_m, dtype=float))
-    lat, lon, alt = pymap3d.ned2geodetic(-x, -y, -z, home_lat_deg, home_lon_deg, home_alt_m)
+    lat, lon, alt = origin_of(home_lat_deg, home_lon_deg, home_alt_m, (x, y, z))
     return Origin(float(lat), float(lon), float(alt))

@@ -333,7 +333,7 @@ class VehicleProxy:
 
 
 class FrameStack:
-    """The rotations ENU <- NED (N, 3, 3) and NED origins in ENU (N, 3) of a list of vehicle
+    """The linear maps ENU <- NED (N, 3, 3) and NED origins in ENU (N, 3) of a list of vehicle
     frames, stacked again only when the list changes (frames change once per vehicle origin,
     positions every tick)."""
 
@@ -347,7 +347,7 @@ class FrameStack:
         cached = self._frames
         if len(frames) != len(cached) or not all(map(operator.is_, frames, cached)):
             self._frames = list(frames)
-            self._rot = np.array([f.rot_enu_from_ned for f in frames]).reshape(-1, 3, 3)
+            self._rot = np.array([f.enu_from_ned for f in frames]).reshape(-1, 3, 3)
             self._origin = np.array([f.origin_enu_m for f in frames]).reshape(-1, 3)
             self._rot.setflags(write=False)
             self._origin.setflags(write=False)

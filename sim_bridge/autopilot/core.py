@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_swarm.map_projection import LocalGeodetic
 from sim_bridge.autopilot.battery import Battery, BatteryWarning
 from sim_bridge.autopilot.commands import CommandHandler
 from sim_bridge.autopilot.estimator import EstimateError, NoiseSpec
@@ -38,7 +39,6 @@ from sim_bridge.autopilot.frames import (
     swap_ned_enu,
     yaw_enu_from_ned,
 )
-from sim_bridge.autopilot.geodesy import LocalGeodetic
 from sim_bridge.autopilot.modes import (
     MODE_LABELS,
     MODE_NAMES,

@@ -14,8 +14,8 @@ from collections.abc import Callable
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_swarm.map_projection import LocalGeodetic
 from sim_bridge.autopilot.frames import quat_from_yaw
-from sim_bridge.autopilot.geodesy import LocalGeodetic
 from sim_bridge.autopilot.modes import base_mode, custom_mode
 from sim_bridge.autopilot.status import VehicleStatus
 

@@ -27,14 +27,14 @@ WALL = frozen_array([[0, 0, 2], [12, 0, 2], [12, 12, 2], [0, 12, 2]])  # horizon
 DT = 0.05
 
 
-def _mission(n: int) -> Mission:
+def _mission(n: int, origin: Origin | None = ORIGIN) -> Mission:
     start = [[1.0 + 3.0 * i, -2.0, 0.0] for i in range(n)]
     return Mission(
         name="policy", source="policy.yaml", frame="local",
         vehicles=VehicleTeam(n, frozen_array(start), 3.0, 5.0, 50.0),
         control=ControlConfig(law="repulsive", gain_diag=(1.5, 1.5, 1.5),
                               repulsion_gain_diag=(1.0, 1.0, 1.0), repulsion_distance_m=0.5),
-        task=BarrierTask(WALL), duration_s=5.0, origin=ORIGIN,
+        task=BarrierTask(WALL), duration_s=5.0, origin=origin,
     )
 
 
@@ -42,12 +42,14 @@ class Run:
     """A policy, its fleet and fake PX4s spawned at ``spawn_enu_m`` (mission frame)."""
 
     def __init__(self, n: int, spawn_enu_m: list[list[float]], config: PhaseConfig,
-                 **fake: object) -> None:
-        self.fleet = Fleet(245, 190, ORIGIN)
+                 *, mission_origin: Origin | None = ORIGIN, **fake: object) -> None:
+        """``mission_origin`` None: a local mission without ``origin:`` (the fakes still
+        spawn about ORIGIN)."""
+        self.fleet = Fleet(245, 190, mission_origin)
         self.fakes = [FakePx4(i + 1, spawn_origin(ORIGIN, p), **fake)  # type: ignore[arg-type]
                       for i, p in enumerate(spawn_enu_m)]
         self.link = FleetLink(self.fleet, self.fakes, DT)
-        self.policy = MissionPolicy(_mission(n), self.fleet, config)
+        self.policy = MissionPolicy(_mission(n, mission_origin), self.fleet, config)
         self.t = 0.0
         self.seen: list[tuple[Phase, list[int], list[int]]] = []
 
@@ -89,6 +91,43 @@ def test_a_quorum_starts_the_mission_with_the_vehicles_heard_at_the_connect_time
     connected = next(e for e in run.policy.events if e.text.startswith("connected"))
     assert connected.text == "connected: vehicles [1, 2] (1 missing)"
     assert connected.level == "warning"
+
+
+def _same(a: Origin | None, b: Origin) -> bool:
+    """Equal to HOME_POSITION's resolution: 1e-7 deg (degE7), 1 mm."""
+    return a is not None and (a.lat_deg, a.lon_deg) == pytest.approx(
+        (b.lat_deg, b.lon_deg), abs=1e-7) and abs(a.alt_m - b.alt_m) <= 1e-3
+
+
+def test_a_mission_without_origin_is_placed_at_the_lowest_system_ids_home() -> None:
+    """Homes arrive in any order (here vehicle 1 is heard last): the origin waits for the
+    mission's vehicle count, then takes vehicle 1's home, whatever came first."""
+    spawn = [[1.0, -2.0, 0.0], [4.0, -2.0, 0.0], [7.0, -2.0, 0.0]]
+    run = Run(3, spawn, PhaseConfig(connect_timeout_s=30.0), mission_origin=None)
+    run.fakes[0].alive = False
+    run.until(lambda: run.t >= 3.0, 5.0)
+    assert run.fleet.mission_origin is None and run.policy.phase is Phase.CONNECT
+    run.fakes[0].alive = True
+    run.until(run.phase_is(Phase.PREFLIGHT), 10.0)
+    assert _same(run.fleet.mission_origin, run.fakes[0].origin)
+    assert run.policy.origin_source == "vehicle 1's home"
+    said = next(t for t in run.texts if t.startswith("mission origin"))
+    assert said.startswith("mission origin: the home of vehicle 1, the lowest system id of "
+                           "[1, 2, 3]")
+    # the mission frame is vehicle 1's home: vehicle 2 sits where it spawned relative to it
+    v2 = run.fleet.vehicles[2].pos_enu_m
+    # (homes and origins travel as degE7: 1e-7 deg of longitude is 7.5 mm here, each way)
+    assert v2 is not None and v2[:2] == pytest.approx([3.0, 0.0], abs=0.015)
+
+
+def test_at_the_connect_timeout_the_origin_is_the_lowest_home_heard() -> None:
+    spawn = [[1.0, -2.0, 0.0], [4.0, -2.0, 0.0], [7.0, -2.0, 0.0]]
+    run = Run(3, spawn, PhaseConfig(connect_timeout_s=5.0, quorum=2), mission_origin=None)
+    run.fakes[0].alive = False  # vehicle 1 never comes
+    t = run.until(run.phase_is(Phase.PREFLIGHT), 10.0)
+    assert t == pytest.approx(5.0, abs=DT)
+    assert _same(run.fleet.mission_origin, run.fakes[1].origin)
+    assert sorted(run.policy.plans) == [2, 3]
 
 
 def test_without_a_quorum_the_connect_timeout_aborts_before_anything_is_sent() -> None:

@@ -16,6 +16,7 @@ from test_fly_helpers import (
     fly_args,
     fly_child,
     free_port_bases,
+    read_summary,
     sim_bridge_child,
     stop,
     wait_for_line,
@@ -115,8 +116,10 @@ def test_fly_connect_to_separately_started_simulator(tmp_path) -> None:
             if fly.poll() is None:
                 fly.kill()
         assert fly.returncode == 0, out + err
-        # no origin in the mission: it says where the mission frame's origin came from
-        assert re.search(r"mission origin taken from vehicle [123]'s home position", out), out
+        # no origin in the mission: the lowest system id's home, said and recorded
+        assert re.search(r"mission origin: the home of vehicle 1, the lowest system id of "
+                         r"\[1, 2, 3\]", out), out
+        assert read_summary(tmp_path / "out")["mission_origin"]["source"] == "vehicle 1's home"
         assert "phase done" in out and "Traceback" not in err
     finally:
         stop(sim)

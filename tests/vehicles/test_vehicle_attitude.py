@@ -47,7 +47,7 @@ def test_nose_down_pitch_towards_north_keeps_the_thrust_axis() -> None:
     sp = attitude_setpoint(FRAME, rot, 0.7)
     r_ned_frd = rotmat_from_quat_wxyz(sp.quat_wxyz)[0]
     up_ned = -r_ned_frd[:, 2]  # FRD -z is the thrust direction
-    thrust_enu = FRAME.vec_enu_from_ned(up_ned)
+    thrust_enu = FRAME.rot_enu_from_ned @ up_ned  # a direction: the rotation alone
     np.testing.assert_allclose(thrust_enu, rot[:, 2], atol=1e-6)
     assert thrust_enu[1] > 0.25
 

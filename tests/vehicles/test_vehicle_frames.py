@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pymap3d
+import pyproj
 import pytest
+from vehicle_wire import px4_metres_per_metre
 
 from gcs_swarm.mission.domain import Origin
 from gcs_swarm.vehicles.frames import VehicleFrame, origin_from_home
@@ -15,19 +17,40 @@ ORIGIN_A = Origin(47.397742, 8.545994, 488.5)
 ORIGIN_B = Origin(47.398012, 8.545594, 487.2)
 
 
+#: PX4's projection sphere (CONSTANTS_RADIUS_OF_EARTH), m
+PX4_RADIUS_M = 6_371_000.0
+
+
 def _reference_enu(frame_origin: Origin, ned: np.ndarray) -> np.ndarray:
-    lat, lon, alt = pymap3d.ned2geodetic(*ned, frame_origin.lat_deg, frame_origin.lon_deg,
-                                         frame_origin.alt_m)
-    return np.array(pymap3d.geodetic2enu(lat, lon, alt, MISSION.lat_deg, MISSION.lon_deg,
-                                         MISSION.alt_m))
+    """What PX4 means by a local NED point, in the mission frame, by other libraries: PROJ's
+    azimuthal equidistant projection on PX4's sphere (x north, y east; z = minus the altitude
+    above the origin), then pymap3d's WGS-84 tangent plane."""
+    aeqd = pyproj.Proj(f"+proj=aeqd +R={PX4_RADIUS_M} +lat_0={frame_origin.lat_deg} "
+                       f"+lon_0={frame_origin.lon_deg} +units=m")
+    lon, lat = aeqd(ned[1], ned[0], inverse=True)
+    return np.array(pymap3d.geodetic2enu(lat, lon, frame_origin.alt_m - ned[2], MISSION.lat_deg,
+                                         MISSION.lon_deg, MISSION.alt_m))
 
 
 @pytest.mark.parametrize("origin", [ORIGIN_A, ORIGIN_B])
-def test_precomputed_affine_map_matches_geodesy_per_point(origin: Origin) -> None:
+@pytest.mark.parametrize("reach_m", [100.0, 1000.0])
+def test_affine_map_follows_px4_projection_to_second_order(origin: Origin,
+                                                           reach_m: float) -> None:
+    """Within reach_m of the vehicle's origin the affine map is PX4's projection + WGS-84 up
+    to its second-order terms, each below |p|^2 / R (the projection's and the altitude
+    surface's curvature): 1.6 mm at 100 m, 0.16 m at 1 km."""
     frame = VehicleFrame.between(origin, MISSION)
     rng = np.random.default_rng(1)
-    for ned in rng.uniform(-500.0, 500.0, size=(20, 3)):
-        assert np.allclose(frame.pos_enu_from_ned(ned), _reference_enu(origin, ned), atol=1e-6)
+    for ned in rng.uniform(-reach_m, reach_m, size=(20, 3)) * [1, 1, 0.1]:
+        bound_m = float(ned @ ned) / PX4_RADIUS_M
+        err_m = np.linalg.norm(frame.pos_enu_from_ned(ned) - _reference_enu(origin, ned))
+        assert err_m <= bound_m, (ned, err_m)
+    # a WGS-84 tangent-plane NED (no sphere) would put a point 100 m east 0.3 m off
+    east = np.array([0.0, 100.0, 0.0])
+    lat, lon, alt = pymap3d.ned2geodetic(*east, origin.lat_deg, origin.lon_deg, origin.alt_m)
+    tangent = np.array(pymap3d.geodetic2enu(lat, lon, alt, MISSION.lat_deg, MISSION.lon_deg,
+                                            MISSION.alt_m))
+    assert np.linalg.norm(tangent - _reference_enu(origin, east)) > 0.25
 
 
 def test_same_mission_point_maps_to_different_local_ned_per_vehicle_and_back() -> None:
@@ -52,18 +75,29 @@ def test_same_mission_point_maps_to_different_local_ned_per_vehicle_and_back() -
 def test_velocity_rotates_without_offset_and_yaw_conventions() -> None:
     frame = VehicleFrame.between(ORIGIN_A, MISSION)
     vel_ned = frame.vec_ned_from_enu([1.0, 0.0, 0.5])  # east and up
-    assert vel_ned == pytest.approx([0.0, 1.0, -0.5], abs=1e-4)
+    # PX4's sphere is 0.3 % smaller than the ellipsoid's east radius here: 1 m/s east in the
+    # mission frame is 0.997 m/s of PX4's local y
+    _, east = px4_metres_per_metre(ORIGIN_A.lat_deg, ORIGIN_A.alt_m)
+    assert vel_ned == pytest.approx([0.0, east, -0.5], abs=1e-5)
+    # a velocity maps as a difference of positions does (no offset)
+    assert vel_ned == pytest.approx(frame.pos_ned_from_enu([1.0, 0.0, 0.5])
+                                    - frame.pos_ned_from_enu([0.0, 0.0, 0.0]), abs=1e-9)
     assert frame.yaw_ned_from_enu(0.0) == pytest.approx(np.pi / 2, abs=1e-4)  # east
     assert frame.yaw_ned_from_enu(np.pi / 2) == pytest.approx(0.0, abs=1e-4)  # north
     assert frame.yaw_enu_from_ned(frame.yaw_ned_from_enu(0.3)) == pytest.approx(0.3)
 
 
-def test_origin_from_home_undoes_homes_local_offset() -> None:
-    home_ned = np.array([3.0, -4.0, -0.2])
+@pytest.mark.parametrize("home_ned", [[3.0, -4.0, -0.2], [400.0, -900.0, -30.0]])
+def test_origin_from_home_undoes_homes_local_offset(home_ned: list[float]) -> None:
+    """HOME_POSITION's geodetic point and its local NED give back the EKF origin PX4 used."""
     frame = VehicleFrame.between(ORIGIN_A, MISSION)
-    lat, lon, alt = pymap3d.ned2geodetic(*home_ned, ORIGIN_A.lat_deg, ORIGIN_A.lon_deg,
-                                         ORIGIN_A.alt_m)
-    derived = origin_from_home(lat, lon, alt, home_ned)
+    aeqd = pyproj.Proj(f"+proj=aeqd +R={PX4_RADIUS_M} +lat_0={ORIGIN_A.lat_deg} "
+                       f"+lon_0={ORIGIN_A.lon_deg} +units=m")
+    lon, lat = aeqd(home_ned[1], home_ned[0], inverse=True)
+    derived = origin_from_home(lat, lon, ORIGIN_A.alt_m - home_ned[2], home_ned)
+    assert derived.lat_deg == pytest.approx(ORIGIN_A.lat_deg, abs=1e-9)  # ~0.1 mm
+    assert derived.lon_deg == pytest.approx(ORIGIN_A.lon_deg, abs=1e-9)
+    assert derived.alt_m == pytest.approx(ORIGIN_A.alt_m, abs=1e-9)
     derived_frame = VehicleFrame.between(derived, MISSION)
     pt = np.array([50.0, -20.0, -10.0])
     assert np.allclose(derived_frame.pos_enu_from_ned(pt), frame.pos_enu_from_ned(pt), atol=1e-3)

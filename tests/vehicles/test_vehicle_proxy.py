@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from vehicle_wire import gps_origin, heartbeat, home_position, local_position, wire
+from vehicle_wire import (
+    gps_origin,
+    heartbeat,
+    home_position,
+    local_position,
+    px4_metres_per_metre,
+    wire,
+)
 
 from gcs_swarm.mavlink.dialect import mavlink2
 from gcs_swarm.mission.domain import Origin
@@ -31,7 +38,9 @@ def test_two_vehicles_report_the_same_mission_point_from_different_local_ned() -
         p.handle(local_position(sys_id, ned, (1.0, 2.0, -0.5)), 0.1)
         assert p.origin_source == "GPS_GLOBAL_ORIGIN"
         assert np.allclose(p.pos_enu_m, target, atol=1e-3)
-        assert p.vel_enu_m_s == pytest.approx([2.0, 1.0, 0.5], abs=1e-3)
+        north, east = px4_metres_per_metre(origin.lat_deg, origin.alt_m)  # PX4's local metres
+        # (the vehicle's and the mission's tangent planes, 30 m apart, are rotated 5e-6 rad)
+        assert p.vel_enu_m_s == pytest.approx([2.0 / east, 1.0 / north, 0.5], abs=1e-4)
 
 
 def test_home_position_gives_the_origin_until_gps_global_origin_arrives() -> None:

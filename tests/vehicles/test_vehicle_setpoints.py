@@ -7,7 +7,7 @@ import struct
 
 import numpy as np
 import pytest
-from vehicle_wire import wire
+from vehicle_wire import px4_metres_per_metre, wire
 
 from gcs_swarm.mavlink.dialect import mavlink2
 from gcs_swarm.mission.domain import Origin
@@ -30,7 +30,8 @@ def test_velocity_setpoint_on_the_wire_is_ned_with_mavsdk_masks() -> None:
     msg = wire(encode_setpoint(sp, 1, 1, 1234), 245, 190)
     assert msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED"
     assert msg.coordinate_frame == 1 and msg.type_mask == 0x0DC7
-    assert (msg.vx, msg.vy, msg.vz) == pytest.approx((2.0, 1.0, -0.5), abs=1e-3)
+    north, east = px4_metres_per_metre(47.397742, 488.5)  # FRAME_A's origin: PX4's metres
+    assert (msg.vx, msg.vy, msg.vz) == pytest.approx((2.0 * north, 1.0 * east, -0.5), abs=1e-4)
     assert msg.target_system == 1 and msg.time_boot_ms == 1234
     with_yaw = encode_setpoint(velocity_setpoint(FRAME_A, [1.0, 0.0, 0.0], 0.0), 1, 1, 0)
     assert with_yaw.type_mask == 0x09C7 and with_yaw.yaw == pytest.approx(math.pi / 2, abs=1e-4)
@@ -44,7 +45,9 @@ def test_position_setpoint_targets_each_vehicles_own_ned() -> None:
     for msg, frame in zip(msgs, (FRAME_A, FRAME_B), strict=True):
         assert msg.type_mask == 0x0DC0
         assert frame.pos_enu_from_ned([msg.x, msg.y, msg.z]) == pytest.approx(centroid, abs=1e-4)
-        assert (msg.vx, msg.vy) == pytest.approx((0.0, 1.0), abs=1e-4)
+        _, east = px4_metres_per_metre(frame.vehicle_origin.lat_deg,
+                                       frame.vehicle_origin.alt_m)  # PX4's metres
+        assert (msg.vx, msg.vy) == pytest.approx((0.0, 1.0 * east), abs=1e-4)
     assert abs(msgs[0].y - msgs[1].y) > 25.0  # same target, different local numbers
 
 

@@ -2,10 +2,22 @@
 
 from __future__ import annotations
 
+import math
+
 from gcs_swarm.mavlink import FrameParser, Packer
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 
 _packers: dict[tuple[int, int], Packer] = {}
+
+
+def px4_metres_per_metre(lat_deg: float, alt_m: float) -> tuple[float, float]:
+    """(north, east): PX4 local metres per true metre at a latitude, from the radii alone:
+    PX4's projection sphere (6 371 000 m) over WGS-84's meridian and prime-vertical radii
+    of curvature (+ altitude). About (1.0005, 0.9972) at 47 deg."""
+    a, e2 = 6378137.0, 6.69437999014e-3
+    w = 1.0 - e2 * math.sin(math.radians(lat_deg)) ** 2
+    meridian, prime = a * (1.0 - e2) / w**1.5, a / math.sqrt(w)
+    return 6_371_000.0 / (meridian + alt_m), 6_371_000.0 / (prime + alt_m)
 
 
 def wire(msg: MAVLinkMessage, sys_id: int, comp_id: int = 1) -> MAVLinkMessage:

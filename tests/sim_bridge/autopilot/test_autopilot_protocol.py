@@ -6,12 +6,20 @@ import math
 import struct
 
 import numpy as np
-import pymap3d
+import pyproj
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from sim_bridge.autopilot.params import PARAM_SPECS, float_bits_from_int
 from sim_bridge.autopilot.telemetry import FLIGHT_SW_VERSION
+
+
+def _px4_geodetic(n_m: float, e_m: float) -> tuple[float, float]:
+    """(lat, lon) PX4 gives a local point of the default origin: its map projection is PROJ's
+    azimuthal equidistant projection on a sphere of 6 371 000 m."""
+    aeqd = pyproj.Proj("+proj=aeqd +R=6371000 +lat_0=47.397742 +lon_0=8.545594 +units=m")
+    lon, lat = aeqd(e_m, n_m, inverse=True)
+    return lat, lon
 
 M = mavlink
 ACCEPTED, TEMP_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
@@ -148,7 +156,7 @@ def test_telemetry_field_conventions(sim) -> None:
     lpn = tb.local_position_ned(now)
     assert (lpn.x, lpn.y, lpn.z, lpn.vx, lpn.vy, lpn.vz) == pytest.approx((30, 40, -12, 2, 1, 0.5))
     gpi = tb.global_position_int(now)
-    lat, lon, _ = pymap3d.ned2geodetic(30.0, 40.0, -12.0, 47.397742, 8.545594, 488.0)
+    lat, lon = _px4_geodetic(30.0, 40.0)
     assert gpi.lat == round(lat * 1e7) and gpi.lon == round(lon * 1e7)
     assert gpi.alt == pytest.approx(500_000, abs=2)
     assert gpi.relative_alt == pytest.approx(12_000, abs=2)
@@ -262,7 +270,7 @@ def test_set_home(sim) -> None:
     sim.wait_ekf()
     assert sim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, math.nan, math.nan, math.nan).result \
         == DENIED
-    lat, lon, _ = pymap3d.ned2geodetic(10.0, -5.0, 0.0, 47.397742, 8.545594, 488.0)
+    lat, lon = _px4_geodetic(10.0, -5.0)
     # COMMAND_LONG carries lat/lon as float32 (about 0.5 m resolution) ...
     assert sim.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, 490.0).result == ACCEPTED
     home = sim.ap.telemetry.home_position(sim.now)
