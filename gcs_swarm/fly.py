@@ -217,7 +217,7 @@ def write_fly_outputs(out: Path, session: CoordinatorSession, *,
                       extra: dict[str, Any] | None = None, plots: bool = True) -> dict[str, Any]:
     """summary.json, trajectory.csv (telemetry, mission frame, task time) and the plots of
     `simulate`, through the shared output code; returns the summary."""
-    from gcs_swarm.coordinator.record import final_centroids, session_track
+    from gcs_swarm.coordinator.record import final_centroids, flown_ids, session_track
     from gcs_swarm.output.files import write_summary, write_trajectory
     from gcs_swarm.output.metrics import Track
 
@@ -243,19 +243,20 @@ def write_fly_outputs(out: Path, session: CoordinatorSession, *,
     out.mkdir(parents=True, exist_ok=True)
     track = session_track(session)
     if track is None:  # the task never ran: the contract's fields, nothing to plot
-        n = mission.vehicles.count
-        summary = {"mission": mission.name, "vehicles": n, "completed": False,
-                   "duration_s": 0.0, "coverage_fraction": 0.0, "min_separation_m": None,
-                   "max_speed_mps": None, "vehicles_lost": list(range(1, n + 1)),
+        ids = flown_ids(session) or sorted(session.fleet.vehicles)
+        n = len(ids)
+        summary = {"mission": mission.name, "vehicles": mission.vehicles.count,
+                   "completed": False, "duration_s": 0.0, "coverage_fraction": 0.0,
+                   "min_separation_m": None, "max_speed_mps": None, "vehicles_lost": ids,
                    "final_cvt_error_m": None, **more}
         write_summary(out, summary)
         write_trajectory(out, Track(np.zeros(0), np.zeros((0, n, 3)), np.zeros((0, n, 3)),
-                                    np.zeros((0, n), dtype=bool)))
+                                    np.zeros((0, n), dtype=bool), tuple(ids)))
         return summary
     from gcs_swarm.output.report import summarise, write_outputs  # matplotlib: load on use
 
     motion = session.loop.motion
-    summary = summarise(mission, motion, track, final_centroids(session),
+    summary = summarise(mission, motion, track, final_centroids(session, track.system_ids),
                         completed=completed, extra=more)
     if plots:
         write_outputs(out, mission, motion, track, summary, tlog_path=out / "flight.tlog")

@@ -100,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="MAVLink PX4-SITL stand-in: N quadrotors on UDP (PX4 SITL's ports).",
     )
     p.add_argument("--count", type=int, required=True, help="number of vehicles (1..254)")
+    p.add_argument("--sysid-base", type=int, default=1,
+                   help="system id of the first vehicle (default 1; PX4 start.sh's SYSID_BASE)")
     p.add_argument(
         "--speed",
         type=parse_speed,
@@ -169,6 +171,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     try:
         return SimConfig(
             count=args.count,
+            sysid_base=args.sysid_base,
             speed=args.speed,
             lockstep=args.lockstep,
             fdm=args.fdm,

@@ -2,8 +2,9 @@
 ``2:link-loss=30%@10s``, ``2:link-delay=0.2s@10s``, ``2:link-cut@10s``, ``2:link-ok@40s``,
 ``4:battery=10%@30s``.
 
-SYSID is the MAVLink system id (instance + 1), TIME simulation seconds. Fractions may be given
-as percent (``30%``) or as 0..1 (``0.3``); delays in seconds with an optional ``s``. The result
+SYSID is the MAVLink system id (instance + ``--sysid-base``, 1 by default), TIME simulation
+seconds. Fractions may be given as percent (``30%``) or as 0..1 (``0.3``); delays in seconds
+with an optional ``s``. The result
 is the autopilot's own ``Failure`` type, so the CLI and MAV_CMD_INJECT_FAILURE end up in the same
 ``Autopilot.inject``.
 """
@@ -33,11 +34,6 @@ class FailureEvent:
     sys_id: int
     at_s: float
     failure: Failure
-
-    @property
-    def instance(self) -> int:
-        """0-based vehicle index."""
-        return self.sys_id - 1
 
 
 def parse_fail(spec: str) -> FailureEvent:

@@ -28,16 +28,17 @@ _EPS_S = 1e-9
 
 
 class LockstepGrants:
-    """The grants of ``count`` simulated vehicles (instance i = system id i + 1)."""
+    """The grants of the simulated vehicles (instance i has system id ``sys_ids[i]``)."""
 
-    def __init__(self, count: int) -> None:
-        self._grant_us = [0] * count
+    def __init__(self, sys_ids: list[int]) -> None:
+        self._sys_ids = list(sys_ids)
+        self._grant_us = [0] * len(sys_ids)
         self._reported: tuple[int, int] | None = None
 
     def receive(self, instance: int, msg: MAVLinkMessage) -> bool:
         """Take a SIM_LOCKSTEP_GRANT that arrived on vehicle ``instance``'s link (grants
         never go back: a late duplicate is ignored); True if it was addressed to it."""
-        if msg.target_system not in (0, instance + 1):
+        if msg.target_system not in (0, self._sys_ids[instance]):
             return False
         if msg.grant_usec > self._grant_us[instance]:
             self._grant_us[instance] = int(msg.grant_usec)

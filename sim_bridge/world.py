@@ -104,19 +104,27 @@ class SimConfig:
     physics_rate_hz: float = 250.0
     autopilot_every: int = 2
     lockstep: bool = False
+    #: vehicle instance i has MAVLink system id sysid_base + i (PX4's start.sh SYSID_BASE)
+    sysid_base: int = 1
 
     def __post_init__(self) -> None:
         if math.isinf(self.speed) and not self.lockstep:
             raise ValueError("an unpaced simulator (speed inf, --speed max) needs --lockstep")
         if self.count < 1 or self.count > 254:
             raise ValueError(f"count must be 1..254 (MAVLink system ids), got {self.count}")
+        last = self.sysid_base + self.count - 1
+        if self.sysid_base < 1 or last > 254:
+            raise ValueError(f"system ids {self.sysid_base}..{last} are not all in 1..254")
         if self.spawn_enu_m is not None and len(self.spawn_enu_m) != self.count:
             raise ValueError(f"{len(self.spawn_enu_m)} spawn points for {self.count} vehicles")
         for event in self.failures:
-            if not 1 <= event.sys_id <= self.count:
-                raise ValueError(
-                    f"--fail for system id {event.sys_id}, but vehicles are 1..{self.count}"
-                )
+            if not self.sysid_base <= event.sys_id <= last:
+                raise ValueError(f"--fail for system id {event.sys_id}, but vehicles are "
+                                 f"{self.sysid_base}..{last}")
+
+    def sys_id(self, instance: int) -> int:
+        """The MAVLink system id of vehicle ``instance`` (0-based)."""
+        return self.sysid_base + instance
 
     def spawn_array(self) -> FloatArray:
         """(N,3) spawn points in world ENU metres."""
@@ -166,6 +174,8 @@ class World:
         self.controller = controller
         self.autopilots = list(autopilots)
         self.packers = list(packers)
+        #: vehicle i's MAVLink system id (its packer's)
+        self.sys_ids = [pk.sys_id for pk in self.packers]
         self.n = n
         self.clock = clock
         self.dt_s = 1.0 / physics_rate_hz
@@ -228,8 +238,9 @@ class World:
 
         while self._failures and self._failures[0].at_s <= now_s:
             event = self._failures.pop(0)
-            i = event.instance
-            log.info("t=%.3f s: %s on system id %d", now_s, event.failure.kind.value, i + 1)
+            i = self.sys_ids.index(event.sys_id)
+            log.info("t=%.3f s: %s on system id %d", now_s, event.failure.kind.value,
+                     event.sys_id)
             self.autopilots[i].inject(event.failure, now_s)
             if event.failure.kind == FailureKind.KILL:
                 self._motors_enabled[i] = False
@@ -254,7 +265,7 @@ class World:
 
     def _deliver(self, i: int, msg: MAVLinkMessage, now_s: float) -> None:
         target = getattr(msg, "target_system", 0)
-        if target not in (0, i + 1):
+        if target not in (0, self.sys_ids[i]):
             # each vehicle has its own socket, as each PX4 instance does: not for us
             self.link_stats[i].misaddressed += 1
             return
@@ -336,14 +347,14 @@ def build_world(config: SimConfig, send: Callable[[int, bytes], None], clock: Si
     for i in range(config.count):
         identity = VehicleIdentity(
             instance=i,
-            system_id=i + 1,
+            system_id=config.sys_id(i),
             spawn_enu_m=(float(spawn[i, 0]), float(spawn[i, 1]), float(spawn[i, 2])),
             origin_lat_deg=origins[i][0],
             origin_lon_deg=origins[i][1],
             origin_alt_m=origins[i][2],
         )
         autopilots.append(Autopilot(identity, rng=np.random.default_rng(seeds[2 + i])))
-        packers.append(Packer(i + 1, 1, signing_key=config.signing_key))
+        packers.append(Packer(config.sys_id(i), 1, signing_key=config.signing_key))
     return World(
         fdm=fdm,
         controller=controller,
@@ -380,7 +391,8 @@ class SimBridge:
         self._task: asyncio.Task[None] | None = None
         self._waiters: list[tuple[Callable[[], bool], asyncio.Future[None]]] = []
         self.slow_warning: str | None = None
-        self.grants = LockstepGrants(config.count) if config.lockstep else None
+        self.grants = (LockstepGrants([config.sys_id(i) for i in range(config.count)])
+                       if config.lockstep else None)
         self._granted = asyncio.Event()
 
     # -- lifecycle -------------------------------------------------------------------------
@@ -579,7 +591,8 @@ class SimBridge:
             rhost, rport = endpoint.api_remote
             x, y, z = (round(float(v), 2) for v in spawn[i])
             lines.append(
-                f"vehicle {i + 1} ready: sysid {i + 1} udp {host}:{port} -> {rhost}:{rport} "
+                f"vehicle {i + 1} ready: sysid {self.config.sys_id(i)} udp {host}:{port} -> "
+                f"{rhost}:{rport} "
                 f"spawn ({x}, {y}, {z})"
             )
         return lines

@@ -17,23 +17,30 @@ from .session import CoordinatorSession
 FloatArray = NDArray[np.float64]
 
 
+def flown_ids(session: CoordinatorSession) -> list[int]:
+    """The system ids the outputs name, ascending: every vehicle chosen for the mission,
+    every one with telemetry rows, and the built-in simulator's (expected) ones."""
+    ids = {r.sys_id for r in session.stats.rows} | set(session.phases.plans)
+    return sorted(ids | (session.fleet.expected_ids or set()))
+
+
 def session_track(session: CoordinatorSession) -> Track | None:
-    """Track over the RUN phase: t_s (T,), pos/vel (T, N, 3) with vehicle k-1 = system id k,
-    alive (T, N) where a vehicle took part in the partition at that tick. None if the task
-    never ran (no rows)."""
+    """Track over the RUN phase: t_s (T,), pos/vel (T, N, 3), column k the vehicle
+    ``flown_ids(session)[k]``, alive (T, N) where a vehicle took part in the partition at
+    that tick. None if the task never ran (no rows)."""
     rows = session.stats.rows
-    n = session.mission.vehicles.count
     if not rows:
         return None
+    ids = flown_ids(session)
+    n = len(ids)
+    column = {sid: j for j, sid in enumerate(ids)}
     times = sorted({r.t_s for r in rows})
     index = {t: k for k, t in enumerate(times)}
     pos = np.full((len(times), n, 3), np.nan)
     vel = np.zeros((len(times), n, 3))
     alive = np.zeros((len(times), n), dtype=bool)
     for r in rows:
-        if not 1 <= r.sys_id <= n:
-            continue  # a system id outside 1..count: cannot be a column of the track
-        k, j = index[r.t_s], r.sys_id - 1
+        k, j = index[r.t_s], column[r.sys_id]
         pos[k, j], vel[k, j], alive[k, j] = r.pos_m, r.vel_m_s, True
     # dead slots keep the last known position so plots of the track stay continuous
     for j in range(n):
@@ -44,16 +51,17 @@ def session_track(session: CoordinatorSession) -> Track | None:
             elif last is not None:
                 pos[k, j] = last
     pos = np.nan_to_num(pos, nan=0.0)
-    return Track(np.asarray(times, dtype=float), pos, vel, alive)
+    return Track(np.asarray(times, dtype=float), pos, vel, alive, tuple(ids))
 
 
-def final_centroids(session: CoordinatorSession) -> FloatArray:
-    """(N, 3) C_Vi of the last control tick (NaN for vehicles not in it)."""
-    n = session.mission.vehicles.count
-    out = np.full((n, 3), np.nan)
+def final_centroids(session: CoordinatorSession, sys_ids: list[int]) -> FloatArray:
+    """(N, 3) C_Vi of the last control tick, row k for ``sys_ids[k]`` (NaN for vehicles not
+    in it)."""
+    out = np.full((len(sys_ids), 3), np.nan)
+    row_of = {sid: k for k, sid in enumerate(sys_ids)}
     cmd = session.stats.last_command
     if cmd is not None:
         for row, sid in enumerate(cmd.sys_ids):
-            if 1 <= sid <= n:
-                out[sid - 1] = cmd.centroid_m[row]
+            if sid in row_of:
+                out[row_of[sid]] = cmd.centroid_m[row]
     return out

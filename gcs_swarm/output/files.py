@@ -33,10 +33,9 @@ def write_summary(out_dir: Path, summary: dict[str, Any]) -> Path:
     return path
 
 
-def write_trajectory(out_dir: Path, track: Track, system_ids: list[int] | None = None) -> Path:
+def write_trajectory(out_dir: Path, track: Track) -> Path:
     """Write trajectory.csv: one row per live vehicle per logged tick, mission frame ENU."""
-    n = track.pos_m.shape[1]
-    ids = np.asarray(system_ids if system_ids is not None else range(1, n + 1))
+    ids = np.asarray(track.system_ids, dtype=int)
     tt, vv = np.nonzero(track.alive)
     rows = np.column_stack([track.t_s[tt], ids[vv], track.pos_m[tt, vv], track.vel_m_s[tt, vv]])
     path = out_dir / "trajectory.csv"

@@ -21,12 +21,19 @@ COVERAGE_SPACING_M = 0.25
 
 @dataclass(frozen=True)
 class Track:
-    """Logged trajectories: t_s (T,), pos_m / vel_m_s (T, N, 3), alive (T, N)."""
+    """Logged trajectories: t_s (T,), pos_m / vel_m_s (T, N, 3), alive (T, N); column k is
+    the vehicle with MAVLink system id ``sys_ids[k]`` (empty: 1..N, as `simulate` numbers)."""
 
     t_s: FloatArray
     pos_m: FloatArray
     vel_m_s: FloatArray
     alive: NDArray[np.bool_]
+    sys_ids: tuple[int, ...] = ()
+
+    @property
+    def system_ids(self) -> list[int]:
+        """Column k's system id, for every column."""
+        return list(self.sys_ids) if self.sys_ids else list(range(1, self.pos_m.shape[1] + 1))
 
     def live_points(self) -> FloatArray:
         """All positions of live vehicles over the run, (K, 3)."""

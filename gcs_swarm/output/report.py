@@ -34,7 +34,8 @@ def summarise(
 ) -> dict[str, Any]:
     """DESIGN.md's summary.json fields (plus `extra`)."""
     alive_end = track.alive[-1]
-    lost = [int(i) + 1 for i in np.flatnonzero(~alive_end)]
+    ids = track.system_ids
+    lost = [ids[i] for i in np.flatnonzero(~alive_end)]
     summary: dict[str, Any] = {
         "mission": mission.name,
         "vehicles": mission.vehicles.count,
@@ -60,7 +61,8 @@ def field_summary(mission: Mission, track: Track) -> dict[str, Any]:
     flown = distance_flown_m(track)
     return {
         "widest_gap_m": cmap.widest_gap_m,
-        "distance_flown_m": {str(i + 1): float(d) for i, d in enumerate(flown)},
+        "distance_flown_m": {str(sid): float(d)
+                             for sid, d in zip(track.system_ids, flown, strict=True)},
     }
 
 

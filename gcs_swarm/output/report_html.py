@@ -75,9 +75,9 @@ def plot_coverage_map(path: Path, cmap: CoverageMap, field_m: FloatArray,
 def _per_vehicle(track: Track) -> list[tuple[int, FloatArray, FloatArray, FloatArray]]:
     """(system id, t_s, pos_m, vel_m_s) of each vehicle's live samples."""
     out = []
-    for i in range(track.pos_m.shape[1]):
+    for i, sys_id in enumerate(track.system_ids):
         live = track.alive[:, i]
-        out.append((i + 1, track.t_s[live], track.pos_m[live, i], track.vel_m_s[live, i]))
+        out.append((sys_id, track.t_s[live], track.pos_m[live, i], track.vel_m_s[live, i]))
     return out
 
 

@@ -18,6 +18,7 @@ from typing import Any
 from gcs_swarm.mavlink import FrameParser
 
 ROOT = Path(__file__).parents[2]
+MISSIONS = ROOT / "missions/paper"
 PX4_MODE_OFFBOARD = 6 << 16
 BARRIER3 = """\
 name: barrier3
@@ -180,3 +181,11 @@ def footprint_coverage(xy_m: Any, width_m: float, height_m: float, half_m: float
         covered |= (d <= half_m).any(axis=1)
     return float(covered.mean())
 
+
+def spawn_file(tmp: Path) -> str:
+    """The crop field's start positions, for the external simulator."""
+    from gcs_swarm.mission.loader import load_mission
+    from gcs_swarm.vehicles.simulator import write_spawn_file
+
+    m = load_mission(MISSIONS / "sitl-crop-field.yaml")
+    return str(write_spawn_file(tmp / "spawn.yaml", m.vehicles.initial_positions_m))

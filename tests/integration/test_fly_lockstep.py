@@ -14,13 +14,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_fly_helpers import (
-    ROOT,
+    MISSIONS,
     fly_args,
     fly_child,
     footprint_coverage,
     free_port_bases,
     read_summary,
     sim_bridge_child,
+    spawn_file,
     stop,
 )
 
@@ -28,7 +29,6 @@ from gcs_swarm.fly import run_fly
 
 pytestmark = pytest.mark.integration
 
-MISSIONS = ROOT / "missions/paper"
 D_C = 0.5  # the crop field's d_c (m)
 FORMS = ["velocity", "position", "attitude"]
 #: wall seconds a flight may take here, loaded (a 206 s mission at 1x, plus start-up; the
@@ -144,7 +144,7 @@ def test_vehicles_heard_on_two_paths_fly_normally(tmp_path) -> None:
     api, remote = free_port_bases(3)
     mirror_base, mirror_remote = free_port_bases(3)
     sim = sim_bridge_child(
-        3, "max", (api, remote), "--lockstep", "--gcs-mirror", "--spawn", _spawn_file(tmp_path),
+        3, "max", (api, remote), "--lockstep", "--gcs-mirror", "--spawn", spawn_file(tmp_path),
         "--mirror-port-base", str(mirror_base), "--mirror-remote-port", str(mirror_remote))
     out = tmp_path / "out"
     try:
@@ -172,15 +172,6 @@ def test_vehicles_heard_on_two_paths_fly_normally(tmp_path) -> None:
     task_s = json.loads((out / "summary.json").read_text())["duration_s"]
     for sid in (1, 2, 3):  # 1 Hz on each of two links over the flight (> task time)
         assert beats.get(sid, 0) >= 2 * task_s, (sid, beats)
-
-
-def _spawn_file(tmp: Path) -> str:
-    """The crop field's start positions, for the external simulator."""
-    from gcs_swarm.mission.loader import load_mission
-    from gcs_swarm.vehicles.simulator import write_spawn_file
-
-    m = load_mission(MISSIONS / "sitl-crop-field.yaml")
-    return str(write_spawn_file(tmp / "spawn.yaml", m.vehicles.initial_positions_m))
 
 
 def test_free_running_simulator_that_stalls_slows_the_coordinator_instead_of_losing_it(

@@ -22,7 +22,7 @@ from sim_bridge.failures import FailureSpecError, parse_fail
 )
 def test_fail_specs(spec: str, sys_id: int, at_s: float, kind: FailureKind, value: float) -> None:
     event = parse_fail(spec)
-    assert (event.sys_id, event.instance, event.at_s) == (sys_id, sys_id - 1, at_s)
+    assert (event.sys_id, event.at_s) == (sys_id, at_s)
     assert event.failure.kind == kind and event.failure.value == pytest.approx(value)
 
 
