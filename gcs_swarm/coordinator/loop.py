@@ -38,9 +38,11 @@ FENCE_MARGIN_M = 10.0
 #: The safety layer stops a pair closing in at this multiple of d_c: a margin for what its
 #: braking model (`safety.separation_guard`) does not capture.
 SEPARATION_STOP_FACTOR = 1.5
-#: In the position form, how far ahead of the vehicle the target may be (m per m/s of u_max):
-#: a carrot, so a far centroid does not make the autopilot sprint past u_max.
-POSITION_LOOKAHEAD_S = 1.0
+#: PX4's position loop gain, 1/s (the larger of its defaults MPC_XY_P 0.95 and MPC_Z_P 1.0):
+#: PX4 flies vel = gain * (target - position) + velocity feed-forward (then only
+#: MPC_XY_VEL_MAX, 12 m/s, limits it). The position form's target is a carrot at most
+#: (u_max - |feed-forward|) / gain ahead, so PX4's velocity stays within u_max.
+PX4_POSITION_GAIN_PER_S = 1.0
 
 
 def _fast_partition(region: PlanarRegion, pos_m: FloatArray) -> Partition:
@@ -186,7 +188,9 @@ class ControlLoop:
             ff = self.motion.velocity_of(t_s, centroid)
             vel, report = self.safety.apply(pos, ff)
             step = centroid - pos
-            reach = self.mission.vehicles.max_speed_m_s * POSITION_LOOKAHEAD_S
+            headroom = self.mission.vehicles.max_speed_m_s - np.linalg.norm(vel, axis=1,
+                                                                            keepdims=True)
+            reach = np.maximum(headroom, 0.0) / PX4_POSITION_GAIN_PER_S
             dist = np.linalg.norm(step, axis=1, keepdims=True)
             step = step * np.minimum(1.0, reach / np.maximum(dist, 1e-12))
             target = self.safety.clamp_position(pos + step)

@@ -51,6 +51,10 @@ FAILURE_UNIT_MOTOR, FAILURE_UNIT_MAVLINK_SIGNAL, FAILURE_TYPE_OFF = 101, 105, 1
 MAV_PARAM_TYPE_INT32 = 6
 #: SYS_FAILURE_EN is set this long (task s) before a scheduled failure
 FAILURE_ARM_LEAD_S = 2.0
+#: a member whose last LOCAL_POSITION_NED is older than this is left out of the partition
+#: and held where it was last seen until a fresh one arrives: nine periods of the 30 Hz stream
+#: fly requests (the path table's staleness bound); at u_max 3.5 m/s about 1 m of travel
+TELEMETRY_MAX_AGE_S = 0.3
 log = logging.getLogger(__name__)
 
 
@@ -157,6 +161,7 @@ class CoordinatorSession:
             task_end_s=lambda: self.loop.task_end_s)
         self.stats = SessionStats()
         self._hold_m: dict[int, FloatArray] = {}
+        self._stale_ids: set[int] = set()  # members out of the partition for old telemetry
         self.tracker = (AttitudeTracker(mission, self.loop.motion, self.loop.safety,
                                         thrust_model, tuning=self.phases.vehicle)
                         if self.loop.form == "attitude" else None)
@@ -297,8 +302,9 @@ class CoordinatorSession:
             vehicles = fleet.vehicles
             pos: dict[int, FloatArray] = {}
             for sid in members:
-                p = vehicles[sid].pos_enu_m
-                if p is not None:
+                v = vehicles[sid]
+                p = v.pos_enu_m
+                if p is not None and self._fresh(now_s, sid, v.position_age_s(now_s)):
                     pos[sid] = p
             cmd = self.loop.tick(t_task, pos)
             self.stats.last_command = cmd
@@ -320,6 +326,24 @@ class CoordinatorSession:
             stream = self._stream_attitude(now_s, t_task, stream, boot_ms)
             cmd = None  # the attitude form's partition members got attitude setpoints
         self._send_trajectory_setpoints(now_s, stream, cmd, boot_ms)
+
+    def _fresh(self, now_s: float, sys_id: int, age_s: float) -> bool:
+        """Whether a member's position is recent enough to partition (`TELEMETRY_MAX_AGE_S`);
+        each change is noted once. A stale member is streamed a hold (it is not in the tick's
+        command), so it brakes where it was last seen."""
+        fresh = age_s <= TELEMETRY_MAX_AGE_S + 1e-6  # (1 us: the lockstep clock's resolution)
+        if fresh == (sys_id in self._stale_ids):
+            task_s = self.phases.task_time_s(now_s)
+            if fresh:
+                self._stale_ids.discard(sys_id)
+                self.phases.note(f"vehicle {sys_id}: position telemetry fresh again at task "
+                                 f"{task_s:.1f} s: back in the partition", "info")
+            else:
+                self._stale_ids.add(sys_id)
+                self.phases.note(f"vehicle {sys_id}: position telemetry {age_s:.2f} s old at "
+                                 f"task {task_s:.1f} s (> {TELEMETRY_MAX_AGE_S:g} s): held, out "
+                                 "of the partition", "warning")
+        return fresh
 
     def _note_separation(self, pos_m: FloatArray) -> None:
         """Fold this tick's smallest pairwise distance into ``stats.min_separation_m``: once

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pymap3d
 
+from gcs_swarm.map_projection import LocalGeodetic
 from gcs_swarm.mavlink import FrameParser, Packer
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 from gcs_swarm.mission.domain import Origin
@@ -38,6 +39,8 @@ class FakePx4:
         self.sp_time_s = -math.inf
         self.sp: MAVLinkMessage | None = None
         self.alive = True
+        #: False: heartbeats and the rest go on, LOCAL_POSITION_NED stops (a stalled stream)
+        self.streams_position = True
         self._next_hb = 0.0
         self.received: list[MAVLinkMessage] = []
 
@@ -111,7 +114,7 @@ class FakePx4:
         self._physics(now_s, dt)
         p = self.packer
         out = [p.pack(mavlink2.MAVLink_local_position_ned_message(
-            int(now_s * 1e3), *self.pos_ned, *self.vel_ned))]
+            int(now_s * 1e3), *self.pos_ned, *self.vel_ned))] if self.streams_position else []
         if now_s >= self._next_hb:
             self._next_hb = now_s + 1.0
             base = 1 | (128 if self.armed else 0)
@@ -158,8 +161,9 @@ class FakePx4:
         self.vel_ned = vel
 
     def enu_in(self, mission: Origin) -> np.ndarray:
-        lat, lon, alt = pymap3d.ned2geodetic(*self.pos_ned, self.origin.lat_deg,
-                                             self.origin.lon_deg, self.origin.alt_m)
+        """Where the vehicle is in a mission frame (its NED is PX4's map projection)."""
+        lat, lon, alt = LocalGeodetic(self.origin.lat_deg, self.origin.lon_deg,
+                                      self.origin.alt_m).geodetic_from_ned(*self.pos_ned)
         return np.array(pymap3d.geodetic2enu(lat, lon, alt, mission.lat_deg, mission.lon_deg,
                                              mission.alt_m))
 

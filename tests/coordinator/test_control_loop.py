@@ -84,9 +84,16 @@ def test_position_form_targets_centroid_with_region_velocity_feed_forward() -> N
     cmd = loop.tick(5.0, pos)  # F(5) is cruising north at 1 m/s
     assert cmd.target_m is not None
     assert cmd.vel_m_s == pytest.approx(np.array([[0.0, 1.0, 0.0]] * 2), abs=1e-6)
-    # the target is the centroid (y ~ 5.5) but at most u_max * 1 s ahead of the vehicle
-    assert np.linalg.norm(cmd.target_m - cmd.pos_m, axis=1).max() <= 3.5 + 1e-9
+    # the target is towards the centroid (y ~ 5.5), but no further than PX4's position loop
+    # (vel = 1.0/s * (target - p) + feed-forward, PX4's default gains) can fly within u_max
+    gain_per_s = 1.0
+    reach = np.linalg.norm(cmd.target_m - cmd.pos_m, axis=1)
+    assert (gain_per_s * reach + np.linalg.norm(cmd.vel_m_s, axis=1)).max() <= 3.5 + 1e-9
+    assert reach == pytest.approx([2.5, 2.5])  # u_max 3.5 - feed-forward 1.0, not more
     assert (cmd.target_m[:, 1] > 1.0).all()
+    # near the centroid the target is the centroid itself
+    near = loop.tick(5.0, {k: c for k, c in zip(cmd.sys_ids, cmd.centroid_m, strict=True)})
+    assert near.target_m == pytest.approx(near.centroid_m, abs=1e-9)
 
 
 def test_velocity_commands_respect_fence_and_u_max_far_outside() -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from fake_px4 import FakePx4, run_session, spawn_origin
@@ -66,6 +68,51 @@ def test_full_mission_connect_to_land_with_offboard_order_and_separation() -> No
     assert all(abs(p[2] - 2.0) < 0.1 for p in last.values())
     assert session.stats.last_command.cvt_error_m() < 0.1
     assert t < 200.0
+
+
+def test_a_member_with_stale_position_is_held_out_of_the_partition_until_fresh() -> None:
+    """Vehicle 2's position stream stops for 1 s of RUN (heartbeats go on, so it is not
+    lost: the link timeout is 3 s): after TELEMETRY_MAX_AGE_S it leaves the partition and is
+    sent holds where it was last seen; its stream back, it is partitioned again."""
+    mission, start = _mission(3)
+    vehicles = [FakePx4(i + 1, spawn_origin(ORIGIN, p)) for i, p in enumerate(start)]
+    session = CoordinatorSession(mission, config=PhaseConfig(connect_timeout_s=5.0))
+    seen: list[tuple[float, tuple[int, ...]]] = []
+    stall: dict[str, Any] = {}
+    held: list[Any] = []
+
+    def watch(t: float) -> None:
+        ph = session.phases
+        if ph.phase is Phase.RUN and "from" not in stall:
+            stall["from"] = t
+        if "from" in stall:
+            vehicles[1].streams_position = not (stall["from"] <= t < stall["from"] + 1.0)
+            if t == stall["from"]:
+                stall["ned"] = vehicles[1].pos_ned.copy()  # the last position it sent
+            if stall["from"] + 0.4 <= t <= stall["from"] + 0.9:
+                held.append(vehicles[1].sp)
+            cmd = session.stats.last_command
+            if cmd is not None:
+                seen.append((t - stall["from"], cmd.sys_ids))
+
+    run_session(session, vehicles, 200.0, watch)
+    assert session.phases.exit_code == 0
+    # the tick at stall + 0.3 s still has a 0.3 s old position (one per 0.05 s tick here);
+    # from the next one on, vehicle 2 is out until its first position back (the vehicle
+    # steps before the test's switch: at 1.05 s)
+    out = [dt for dt, ids in seen if 2 not in ids]
+    assert out and min(out) == pytest.approx(0.35, abs=1e-6)
+    assert max(out) == pytest.approx(1.0, abs=1e-6)
+    assert all(ids == (1, 2, 3) for dt, ids in seen if dt >= 1.05 - 1e-6)
+    texts = [e.text for e in session.phases.events]
+    assert sum("vehicle 2: position telemetry" in t and "held" in t for t in texts) == 1
+    assert sum("vehicle 2: position telemetry fresh again" in t for t in texts) == 1
+    assert "dropped" not in " ".join(texts)
+    # held meanwhile: position targets (zero velocity) where it was last seen
+    assert held and all(m.type_mask == 0x0DC0 for m in held)
+    for m in held:
+        assert [m.x, m.y, m.z] == pytest.approx(stall["ned"], abs=1e-3)
+        assert [m.vx, m.vy, m.vz] == [0.0, 0.0, 0.0]
 
 
 def test_vehicle_that_refuses_to_arm_is_dropped_and_quorum_decides() -> None:
