@@ -38,11 +38,12 @@ FENCE_MARGIN_M = 10.0
 #: The safety layer stops a pair closing in at this multiple of d_c: a margin for what its
 #: braking model (`safety.separation_guard`) does not capture.
 SEPARATION_STOP_FACTOR = 1.5
-#: PX4's position loop gain, 1/s (the larger of its defaults MPC_XY_P 0.95 and MPC_Z_P 1.0):
-#: PX4 flies vel = gain * (target - position) + velocity feed-forward (then only
-#: MPC_XY_VEL_MAX, 12 m/s, limits it). The position form's target is a carrot at most
-#: (u_max - |feed-forward|) / gain ahead, so PX4's velocity stays within u_max.
-PX4_POSITION_GAIN_PER_S = 1.0
+#: PX4's position loop gains, 1/s, mission ENU axes (its defaults MPC_XY_P 0.95, MPC_Z_P 1.0):
+#: in OFFBOARD PX4 flies vel = gain * (target - position) + velocity feed-forward.
+PX4_POSITION_GAIN_PER_S = np.array([0.95, 0.95, 1.0])
+#: the position form's target is at most this far from the vehicle, m per m/s of u_max: if
+#: the stream stalls, PX4's own loop then pulls at no more than about u_max
+POSITION_REACH_S = 1.0
 
 
 def _fast_partition(region: PlanarRegion, pos_m: FloatArray) -> Partition:
@@ -53,8 +54,10 @@ def _fast_partition(region: PlanarRegion, pos_m: FloatArray) -> Partition:
 class TickCommand:
     """The commands of one tick, rows in ``sys_ids`` order (mission frame, ENU).
 
-    ``vel_m_s``: the safe velocity command (velocity form, and the feed-forward of the
-    position and attitude forms); ``target_m``: the position target (position form; the
+    ``vel_m_s``: the safe velocity command (velocity form); the velocity feed-forward of the
+    position form (with which PX4's position loop flies the law's safe command plus F(t)'s
+    motion at the tick) and of the attitude form (F(t)'s velocity at the centroid);
+    ``target_m``: the position target (position form: the centroid, within reach; the
     attitude form's tracked centroid), else None;
     ``centroid_m``: C_Vi over F(t).
     """
@@ -185,16 +188,19 @@ class ControlLoop:
             target = self.safety.clamp_position(centroid)
             return TickCommand(t_s, ids, pos, centroid, vel, target, report)
         if self.form == "position":
-            ff = self.motion.velocity_of(t_s, centroid)
-            vel, report = self.safety.apply(pos, ff)
+            # PX4 flies gain * (target - p) + feed-forward: with the centroid as target, the
+            # feed-forward is what makes that the law's safe command plus F(t)'s motion at
+            # the centroid, so PX4's loop tracks C between ticks at the law's strength
+            u = (control_input(ctl, centroid, pos, self.mission.vehicles.comm_range_m)
+                 + self.motion.velocity_of(t_s, centroid))
+            vel, report = self.safety.apply(pos, u)
             step = centroid - pos
-            headroom = self.mission.vehicles.max_speed_m_s - np.linalg.norm(vel, axis=1,
-                                                                            keepdims=True)
-            reach = np.maximum(headroom, 0.0) / PX4_POSITION_GAIN_PER_S
+            reach = self.mission.vehicles.max_speed_m_s * POSITION_REACH_S
             dist = np.linalg.norm(step, axis=1, keepdims=True)
             step = step * np.minimum(1.0, reach / np.maximum(dist, 1e-12))
             target = self.safety.clamp_position(pos + step)
-            return TickCommand(t_s, ids, pos, centroid, vel, target, report)
+            ff = vel - PX4_POSITION_GAIN_PER_S * (target - pos)
+            return TickCommand(t_s, ids, pos, centroid, ff, target, report)
         u = control_input(ctl, centroid, pos, self.mission.vehicles.comm_range_m)
         vel, report = self.safety.apply(pos, u)
         return TickCommand(t_s, ids, pos, centroid, vel, None, report)

@@ -51,7 +51,7 @@ def session_track(session: CoordinatorSession) -> Track | None:
             elif last is not None:
                 pos[k, j] = last
     pos = np.nan_to_num(pos, nan=0.0)
-    return Track(np.asarray(times, dtype=float), pos, vel, alive, tuple(ids))
+    return Track(np.asarray(times, dtype=float), pos, vel, alive, tuple(ids), "telemetry")
 
 
 def final_centroids(session: CoordinatorSession, sys_ids: list[int]) -> FloatArray:

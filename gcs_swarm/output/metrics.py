@@ -29,6 +29,9 @@ class Track:
     vel_m_s: FloatArray
     alive: NDArray[np.bool_]
     sys_ids: tuple[int, ...] = ()
+    #: what vel_m_s is: "command" (the kinematic simulation: p' = u_i exactly) or
+    #: "telemetry" (a flight: the vehicles' measured velocity, not the control input)
+    vel_source: str = "command"
 
     @property
     def system_ids(self) -> list[int]:

@@ -112,7 +112,8 @@ def _finish_time_plot(fig: plt.Figure, ax: plt.Axes, path: Path, ylabel: str, ti
 
 
 def plot_control_norms(path: Path, track: Track, title: str, bound_m_s: float | None) -> Path:
-    """|u_i(t)| for every vehicle (figures 3, 5, 7, 9)."""
+    """|u_i(t)| for every vehicle (figures 3, 5, 7, 9); for a flight's track, the measured
+    speed |v_i(t)|, labelled so."""
     fig, ax = plt.subplots(figsize=(9, 4.5))
     speeds = np.linalg.norm(track.vel_m_s, axis=2)
     speeds[~track.alive] = np.nan
@@ -120,7 +121,8 @@ def plot_control_norms(path: Path, track: Track, title: str, bound_m_s: float | 
     if bound_m_s is not None:
         ax.axhline(bound_m_s, color="k", ls="--", lw=0.8, label=f"bound {bound_m_s:.2f} m/s")
         ax.legend(loc="upper right")
-    return _finish_time_plot(fig, ax, path, "|u_i| (m/s)", title)
+    label = "|u_i| (m/s)" if track.vel_source == "command" else "measured speed |v_i| (m/s)"
+    return _finish_time_plot(fig, ax, path, label, title)
 
 
 def plot_cost(path: Path, t_s: FloatArray, cost: FloatArray, title: str) -> Path:

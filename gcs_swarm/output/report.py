@@ -96,7 +96,9 @@ def write_outputs(
     if mission.control.law != "linear":
         bound = bounded_law_max_speed(mission.control.gain_diag)
     files.append(plots.plot_control_norms(out_dir / "control_norms.png", track,
-                                          f"{mission.name}: control input norms", bound))
+                                          f"{mission.name}: control input norms"
+                                          if track.vel_source == "command" else
+                                          f"{mission.name}: speeds (telemetry)", bound))
     if cost is not None:
         files.append(plots.plot_cost(out_dir / "cost.png", cost[0], cost[1],
                                      f"{mission.name}: locational cost H (eq. 8)"))

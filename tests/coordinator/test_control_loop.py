@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from gcs_swarm.coordinator.loop import ControlLoop, mission_fence
+from gcs_swarm.coverage.control import control_input
 from gcs_swarm.mission.domain import (
     BarrierTask,
     ControlConfig,
@@ -74,6 +75,8 @@ def test_dropped_vehicle_leaves_the_partition_next_tick_and_can_come_back() -> N
 
 
 def test_position_form_targets_centroid_with_region_velocity_feed_forward() -> None:
+    """PX4 flies gain * (target - p) + feed-forward (MPC_XY_P 0.95, MPC_Z_P 1.0): the tick's
+    target and feed-forward make that the law's safe command plus F(t)'s velocity."""
     verts = frozen_array([[0, 0, 2], [8, 0, 2], [8, 2, 2], [0, 2, 2]])
     task = PathTask(verts, frozen_array([[0, 0, 2], [0, 38, 2]]), speed_m_s=1.0,
                     max_accel_m_s2=1.0)
@@ -81,17 +84,22 @@ def test_position_form_targets_centroid_with_region_velocity_feed_forward() -> N
     mission = _mission(task, start, form="position", u_max=3.5)
     loop = ControlLoop(mission)
     pos = {1: np.array(start[0], float), 2: np.array(start[1], float)}
-    cmd = loop.tick(5.0, pos)  # F(5) is cruising north at 1 m/s
+    px4_gain = np.array([0.95, 0.95, 1.0])
+
+    def px4_velocity(cmd):
+        return px4_gain * (cmd.target_m - cmd.pos_m) + cmd.vel_m_s
+
+    cmd = loop.tick(5.0, pos)  # F(5) is cruising north at 1 m/s, 4.5 m ahead of the vehicles
     assert cmd.target_m is not None
-    assert cmd.vel_m_s == pytest.approx(np.array([[0.0, 1.0, 0.0]] * 2), abs=1e-6)
-    # the target is towards the centroid (y ~ 5.5), but no further than PX4's position loop
-    # (vel = 1.0/s * (target - p) + feed-forward, PX4's default gains) can fly within u_max
-    gain_per_s = 1.0
-    reach = np.linalg.norm(cmd.target_m - cmd.pos_m, axis=1)
-    assert (gain_per_s * reach + np.linalg.norm(cmd.vel_m_s, axis=1)).max() <= 3.5 + 1e-9
-    assert reach == pytest.approx([2.5, 2.5])  # u_max 3.5 - feed-forward 1.0, not more
+    u = control_input(mission.control, cmd.centroid_m, cmd.pos_m, 50.0) + np.array([0, 1.0, 0])
+    speed = np.linalg.norm(u, axis=1, keepdims=True)
+    expected = u * np.minimum(1.0, 3.5 / speed)  # the safety layer's u_max clamp
+    assert px4_velocity(cmd) == pytest.approx(expected, abs=1e-9)
+    assert np.linalg.norm(px4_velocity(cmd), axis=1).max() <= 3.5 + 1e-9
+    # the target is the centroid (y ~ 5.5), here 4.5 m away: no further than u_max * 1 s
+    assert np.linalg.norm(cmd.target_m - cmd.pos_m, axis=1) == pytest.approx([3.5, 3.5])
     assert (cmd.target_m[:, 1] > 1.0).all()
-    # near the centroid the target is the centroid itself
+    # near their centroids the target is the centroid itself
     near = loop.tick(5.0, {k: c for k, c in zip(cmd.sys_ids, cmd.centroid_m, strict=True)})
     assert near.target_m == pytest.approx(near.centroid_m, abs=1e-9)
 

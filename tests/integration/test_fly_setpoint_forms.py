@@ -89,6 +89,19 @@ def test_short_crop_field_is_covered_in_each_form(tmp_path, form, message, min_r
     for sid, ts in stamps.items():
         assert len(ts) / (run_end - run_start) >= min_rate_hz, sid
         assert np.diff(ts).max() < 0.5, sid  # never a gap near PX4's offboard timeout
+    # attitude.png and thrust.png: ATTITUDE and ATTITUDE_TARGET streamed at fly's low plot
+    # rate (5 Hz asked; 4 Hz allows for the stream's phase at the window's ends)
+    log = mavutil.mavlink_connection(str(out / "flight.tlog"))
+    plot_msgs: dict[tuple[str, int], int] = {}
+    while (msg := log.recv_match(type=["ATTITUDE", "ATTITUDE_TARGET"])) is not None:
+        if run_start <= msg.time_boot_ms / 1000.0 <= run_end:
+            key = (msg.get_type(), msg.get_srcSystem())
+            plot_msgs[key] = plot_msgs.get(key, 0) + 1
+    # (the stand-in echoes ATTITUDE_TARGET only for attitude setpoints; PX4 in every mode)
+    for kind in ("ATTITUDE", "ATTITUDE_TARGET") if form == "attitude" else ("ATTITUDE",):
+        for sid in (1, 2, 3):
+            assert plot_msgs.get((kind, sid), 0) / (run_end - run_start) >= 4.0, (kind, sid)
+    assert (out / "attitude.png").exists()
     if form == "attitude":
         # the law's collective thrust sits at the X500's hover fraction (0.592) while it
         # cruises, and never drops below MIN_UP_ACCEL (0.3 g x 0.592) or saturates
