@@ -12,7 +12,7 @@ import pytest
 import shapely
 from scipy import ndimage
 
-from gcs_swarm.coverage.coverage import covered_mask
+from gcs_swarm.coverage.coverage import square_covered_mask
 from gcs_swarm.mission.domain import SurveyTask
 from gcs_swarm.mission.loader import load_mission
 from gcs_swarm.output.files import read_trajectory
@@ -36,9 +36,10 @@ def with_failure(name: str, tmp_path: Path, vehicle: int, kill_at_s: float) -> P
     return path
 
 
-def widest_gap_m(task: SurveyTask, sensor_pos_m: np.ndarray) -> float:
+def widest_gap_m(task: SurveyTask, sensor_pos_m: np.ndarray, heading_deg: float = 0.0) -> float:
     """Width (m) of the widest uncovered patch of the field minus exclusions: the diameter
-    of the largest disc of uncovered 0.1 m grid points (0 when everything is seen)."""
+    of the largest disc of uncovered 0.1 m grid points (0 when everything is seen); the
+    square footprint turned to the compass ``heading_deg``."""
     ground = shapely.Polygon(task.field_m)
     for zone in task.exclusions_m:
         ground = ground.difference(shapely.Polygon(zone))
@@ -46,7 +47,8 @@ def widest_gap_m(task: SurveyTask, sensor_pos_m: np.ndarray) -> float:
     xs, ys = np.meshgrid(np.arange(x0, x1, GRID_M), np.arange(y0, y1, GRID_M))
     inside = shapely.contains_xy(ground, xs, ys)
     pts = np.column_stack([xs[inside], ys[inside]])
-    seen = covered_mask(pts, sensor_pos_m[:, :2], task.footprint_width_m / 2, p=np.inf)
+    seen = square_covered_mask(pts, sensor_pos_m, task.footprint_width_m / 2,
+                               -np.radians(heading_deg))
     gap = np.zeros_like(inside)
     gap[inside] = ~seen
     if not gap.any():
@@ -75,7 +77,10 @@ def check_survey_flight(mission_path: Path, out: Path, summary: dict,
     if altitude_tol_m is not None:
         keep = np.abs(pos[:, 2] - task.altitude_m) <= altitude_tol_m
         t, vehicle, pos = t[keep], vehicle[keep], pos[keep]
-    coverage = survey_coverage_fraction(task, pos)
+    # fly commands one heading (the lane heading) and says so; simulate flies none: north-up
+    heading_deg = summary.get("headings_deg", [0.0])
+    assert len(heading_deg) == 1
+    coverage = survey_coverage_fraction(task, pos, heading_deg[0])
     assert coverage >= 0.995
     assert summary["coverage_fraction"] == pytest.approx(coverage, abs=1e-6)
     # after the join (F(0) reached: the vehicles are inside F(0)'s outline, at altitude),
@@ -87,4 +92,4 @@ def check_survey_flight(mission_path: Path, out: Path, summary: dict,
     after = t >= joined_at
     over = shapely.contains_xy(keep_out_of(task), pos[after, 0], pos[after, 1])
     assert not over.any(), pos[after][over][:5]
-    return {"coverage": coverage, "gap_m": widest_gap_m(task, pos)}
+    return {"coverage": coverage, "gap_m": widest_gap_m(task, pos, heading_deg[0])}

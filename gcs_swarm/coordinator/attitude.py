@@ -11,7 +11,7 @@ Mass and maximum thrust are not on MAVLink: `ThrustModel` holds them, with the b
 simulator's X500 as the default; the hover thrust fraction is the tuning anchor:
 thrust_norm = hover_thrust_norm x T / (m g), so only that fraction matters. A vehicle whose
 autopilot reported its own (PX4's MPC_THR_HOVER, read by its lifecycle) uses that one; the
-heading every vehicle holds is its autopilot's yaw policy.
+heading is the one the mission commands (`ControlLoop.yaw_enu_rad`), as in the other forms.
 """
 
 from __future__ import annotations
@@ -49,21 +49,12 @@ ACCEL_DIFF_S = 0.05
 MAX_TILT_RAD = math.radians(35.0)
 #: Smallest vertical thrust per unit mass, m/s^2 (never command a free fall).
 MIN_UP_ACCEL_M_S2 = 0.3 * GRAVITY_M_S2
-#: Yaw (eq. 49's psi_ref), mission ENU rad (0 = east), of a vehicle without a yaw policy.
-YAW_REF_RAD = 0.0
-
-
 class VehicleTuning(Protocol):
     """What the attitude form needs to know of one vehicle (its `VehicleLifecycle`)."""
 
     @property
     def hover_thrust_norm(self) -> float | None:
         """The vehicle's own hover thrust fraction, None: the model's."""
-        ...
-
-    @property
-    def attitude_yaw_enu_rad(self) -> float:
-        """The heading it holds, mission ENU rad."""
         ...
 
 
@@ -112,9 +103,11 @@ class AttitudeTracker:
 
     def __init__(self, mission: Mission, motion: RegionMotion, safety: SafetyLayer,
                  model: ThrustModel = X500_THRUST, *,
-                 tuning: Callable[[int], VehicleTuning | None] | None = None) -> None:
-        """``tuning(sys_id)``: that vehicle's hover thrust and heading (None, or no
-        ``tuning``: the model's hover thrust and YAW_REF_RAD)."""
+                 tuning: Callable[[int], VehicleTuning | None] | None = None,
+                 yaw_enu_rad: Callable[[], float] = lambda: math.pi / 2) -> None:
+        """``tuning(sys_id)``: that vehicle's hover thrust (None, or no ``tuning``: the
+        model's); ``yaw_enu_rad()``: the heading commanded (eq. 49's psi_ref, mission ENU
+        rad; default north)."""
         tr = mission.control.tracking
         self.law = TrackingLaw.of(tr.l1_diag, tr.l2_diag, tr.lij_diag, tr.mu1, tr.mu2,
                                   mission.control.repulsion_distance_m)
@@ -122,6 +115,7 @@ class AttitudeTracker:
         self.safety = safety
         self.model = model
         self._tuning = tuning
+        self._yaw_enu_rad = yaw_enu_rad
         self._targets: dict[int, FloatArray] = {}
         self._targets_t_s = 0.0
 
@@ -177,23 +171,18 @@ class AttitudeTracker:
         acc = tracking_accel(self.law, pos_m, vel_m_s, c, c_dot, c_ddot, ref_vel_m_s=v_safe)
         acc = limit_tilt(acc, MAX_TILT_RAD, MIN_UP_ACCEL_M_S2)
         force_n = self.model.mass_kg * acc  # eq. 45's a_des is a force
-        hover, yaw = self._vehicle_tuning(sys_ids)
-        rot_des = flat_attitude(force_n, yaw)
+        hover = self._hover_thrust(sys_ids)
+        rot_des = flat_attitude(force_n, self._yaw_enu_rad())
         thrust = self.model.thrust_norm(collective_thrust(force_n, rot_enu_flu), hover)
         return [AttitudeCommand(rot_des[k], float(thrust[k])) for k in range(len(sys_ids))]
 
-    def _vehicle_tuning(self, sys_ids: Sequence[int]) -> tuple[FloatArray | None, FloatArray]:
-        """Per row: hover thrust fraction (None: the model's for every row) and heading."""
-        n = len(sys_ids)
+    def _hover_thrust(self, sys_ids: Sequence[int]) -> FloatArray | None:
+        """Per row: the vehicle's hover thrust fraction (None: the model's for every row)."""
         if self._tuning is None:
-            return None, np.full(n, YAW_REF_RAD)
-        hover = np.full(n, self.model.hover_thrust_norm)
-        yaw = np.full(n, YAW_REF_RAD)
+            return None
+        hover = np.full(len(sys_ids), self.model.hover_thrust_norm)
         for k, sid in enumerate(sys_ids):
             t = self._tuning(sid)
-            if t is None:
-                continue
-            if t.hover_thrust_norm is not None:
+            if t is not None and t.hover_thrust_norm is not None:
                 hover[k] = t.hover_thrust_norm
-            yaw[k] = t.attitude_yaw_enu_rad
-        return hover, yaw
+        return hover

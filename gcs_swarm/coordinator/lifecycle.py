@@ -148,12 +148,6 @@ class VehicleLifecycle:
         until then, or when unknown (the thrust model's default applies)."""
         return self._hover_thrust_norm
 
-    @property
-    def attitude_yaw_enu_rad(self) -> float:
-        """The heading the vehicle holds in attitude setpoints, mission ENU rad (its
-        autopilot's yaw policy)."""
-        return self.vehicle.strategy.attitude_yaw_enu_rad
-
     # ---- PREFLIGHT ---------------------------------------------------------------------
 
     def start_preflight(self, now_s: float) -> None:

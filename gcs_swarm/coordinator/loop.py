@@ -9,6 +9,7 @@ neighbours' cells grow at once (the paper's case 5); passing it again re-integra
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from concurrent.futures import Executor
 from dataclasses import dataclass
@@ -165,8 +166,20 @@ class ControlLoop:
                                 f"ends at task {self.motion.end_s or 0.0:.0f} s"))
         self._notes.extend(("error", e) for e in self.replanner.errors[errors:])
 
-    def tick(self, t_s: float, pos_m_by_id: Mapping[int, FloatArray]) -> TickCommand:
-        """Commands for the given vehicles at task time ``t_s`` (F(t) = region_at(t_s))."""
+    def yaw_enu_rad(self) -> float:
+        """The heading every vehicle is commanded to hold, mission ENU rad (0 east, + ccw):
+        the mission's ``control.heading``, else a survey's lane heading (its current plan's),
+        else north (where PX4 spawns; the coverage metric's north-up footprint)."""
+        heading_deg = self.mission.control.heading_deg
+        if heading_deg is None and self.replanner is not None:
+            heading_deg = self.replanner.plan.heading_deg
+        return math.pi / 2 - math.radians(heading_deg or 0.0)
+
+    def tick(self, t_s: float, pos_m_by_id: Mapping[int, FloatArray], *,
+             team_size: int | None = None) -> TickCommand:
+        """Commands for the given vehicles at task time ``t_s`` (F(t) = region_at(t_s)).
+        ``team_size``: the members a survey is planned for, when some sit this tick out
+        (stale telemetry); default the vehicles given."""
         ids = tuple(sorted(pos_m_by_id))
         if not ids:
             empty = np.empty((0, 3))
@@ -175,7 +188,7 @@ class ControlLoop:
                                SafetyReport(none, none, none))
         pos = np.array([pos_m_by_id[i] for i in ids], dtype=float).reshape(-1, 3)
         if self.replanner is not None:
-            self._follow_team(t_s, len(ids))
+            self._follow_team(t_s, len(ids) if team_size is None else team_size)
         region = self.motion.region_at(t_s)
         part = self._partition(region, pos)
         centroid = np.asarray(part.centroid_world_m, dtype=float)

@@ -51,7 +51,14 @@ def session_track(session: CoordinatorSession) -> Track | None:
             elif last is not None:
                 pos[k, j] = last
     pos = np.nan_to_num(pos, nan=0.0)
-    return Track(np.asarray(times, dtype=float), pos, vel, alive, tuple(ids), "telemetry")
+    t_s = np.asarray(times, dtype=float)
+    yaw = None
+    changes = session.stats.yaw_changes
+    if changes:  # each tick's commanded heading: the last change at or before it
+        at = np.array([c[0] for c in changes])
+        change = np.clip(np.searchsorted(at, t_s, side="right") - 1, 0, len(changes) - 1)
+        yaw = np.array([c[1] for c in changes])[change]
+    return Track(t_s, pos, vel, alive, tuple(ids), "telemetry", yaw)
 
 
 def final_centroids(session: CoordinatorSession, sys_ids: list[int]) -> FloatArray:

@@ -133,6 +133,8 @@ class SessionStats:
     #: smallest distance between two partition members over JOIN and RUN, m (telemetry)
     min_separation_m: float = float("inf")
     rows: TickRows = field(default_factory=TickRows)
+    #: (task s, heading commanded from then on, mission ENU rad), one entry per change in RUN
+    yaw_changes: list[tuple[float, float]] = field(default_factory=list)
 
 
 class CoordinatorSession:
@@ -162,8 +164,10 @@ class CoordinatorSession:
         self.stats = SessionStats()
         self._hold_m: dict[int, FloatArray] = {}
         self._stale_ids: set[int] = set()  # members out of the partition for old telemetry
+        self._yaw_ned_cache: dict[tuple[int, float], tuple[VehicleFrame, float]] = {}
         self.tracker = (AttitudeTracker(mission, self.loop.motion, self.loop.safety,
-                                        thrust_model, tuning=self.phases.vehicle)
+                                        thrust_model, tuning=self.phases.vehicle,
+                                        yaw_enu_rad=self.loop.yaw_enu_rad)
                         if self.loop.form == "attitude" else None)
         self._partition_s: float | None = None
         self._partition_ids: tuple[int, ...] = ()
@@ -306,7 +310,7 @@ class CoordinatorSession:
                 p = v.pos_enu_m
                 if p is not None and self._fresh(now_s, sid, v.position_age_s(now_s)):
                     pos[sid] = p
-            cmd = self.loop.tick(t_task, pos)
+            cmd = self.loop.tick(t_task, pos, team_size=len(members))
             self.stats.last_command = cmd
             if len(cmd.sys_ids) >= 2:
                 self._note_separation(cmd.pos_m)
@@ -317,6 +321,9 @@ class CoordinatorSession:
                 for sid in cmd.sys_ids:
                     self._hold_m.pop(sid, None)
             if phases.phase is Phase.RUN:
+                yaw = self.loop.yaw_enu_rad()
+                if not self.stats.yaw_changes or self.stats.yaw_changes[-1][1] != yaw:
+                    self.stats.yaw_changes.append((t_task, yaw))
                 vel = [vehicles[sid].vel_enu_m_s for sid in cmd.sys_ids]
                 self.stats.rows.add_tick(
                     t_task, cmd.sys_ids, cmd.pos_m,
@@ -415,8 +422,18 @@ class CoordinatorSession:
             bad |= ~(np.isfinite(pos_ned).all(axis=1) | np.isnan(pos_ned).all(axis=1))
         if bad.any():
             pos_ned = self._hold_nonfinite(now_s, ids, bad, vel_ned, pos_ned, rot, origin)
-        self.fleet.send_many(ids, encode_ned_batch(ids, 1, boot_ms, vel_ned, pos_ned))
+        yaw_enu = self.loop.yaw_enu_rad()
+        yaw_ned = [self._yaw_ned(f, yaw_enu) for f in frames]
+        self.fleet.send_many(ids, encode_ned_batch(ids, 1, boot_ms, vel_ned, pos_ned, yaw_ned))
         self.stats.setpoints += len(ids)
+
+    def _yaw_ned(self, frame: VehicleFrame, yaw_enu_rad: float) -> float:
+        """The mission heading in one vehicle's NED, computed once per (frame, heading)."""
+        key = (id(frame), yaw_enu_rad)
+        cached = self._yaw_ned_cache.get(key)
+        if cached is None or cached[0] is not frame:
+            cached = self._yaw_ned_cache[key] = (frame, frame.yaw_ned_from_enu(yaw_enu_rad))
+        return cached[1]
 
     def _hold_nonfinite(self, now_s: float, ids: list[int], bad: NDArray[np.bool_],
                         vel_ned: FloatArray, pos_ned: FloatArray | None, rot: FloatArray,

@@ -24,6 +24,21 @@ def covered_mask(
     return np.asarray(np.isfinite(dist))
 
 
+def square_covered_mask(targets_xy: ArrayLike, sensor_xy: ArrayLike, half_width_m: float,
+                        angle_rad: float = 0.0) -> np.ndarray:
+    """(K,) bool: ground targets inside a square footprint of ``half_width_m`` centred on some
+    sensor and turned ``angle_rad`` counter-clockwise from north-up (a camera yawed that way;
+    a square repeats every 90 degrees)."""
+    targets = np.asarray(targets_xy, dtype=float)[:, :2]
+    sensors = np.asarray(sensor_xy, dtype=float)[:, :2]
+    a = float(angle_rad) % (np.pi / 2)
+    if a > 1e-12:  # into the footprint's own axes: rotate everything by -a
+        c, s = np.cos(a), np.sin(a)
+        rot = np.array([[c, s], [-s, c]])  # row vectors @ rot.T = R(-a) p
+        targets, sensors = targets @ rot.T, sensors @ rot.T
+    return covered_mask(targets, sensors, half_width_m, p=np.inf)
+
+
 def region_samples(region: PlanarRegion, spacing_m: float) -> np.ndarray:
     """Grid points (K, 3) inside a planar region at the given spacing (cell centres)."""
     poly = region.polygon_b

@@ -77,6 +77,9 @@ class ControlConfig:
     rate_hz: float = 20.0
     setpoint: SetpointForm = "velocity"
     tracking: TrackingGains = field(default_factory=TrackingGains)
+    #: compass heading (deg, 0 = north) every vehicle is commanded to hold in offboard;
+    #: None: a survey's lane heading, north otherwise
+    heading_deg: float | None = None
 
 
 @dataclass(frozen=True)

@@ -180,6 +180,7 @@ def _build_control(doc: ControlDoc, team: VehicleTeam, where: _Where) -> Control
         rate_hz=doc.rate_hz,
         setpoint=doc.setpoint,
         tracking=tracking,
+        heading_deg=None if doc.heading == "auto" else float(doc.heading),
     )
 
 

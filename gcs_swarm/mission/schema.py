@@ -141,6 +141,19 @@ class TrackingDoc(StrictModel):
     mu2: Positive = 1.5
 
 
+def _heading(value: object) -> object:
+    # One clear sentence instead of pydantic's two (number branch and 'auto' branch).
+    if value == "auto":
+        return value
+    is_number = isinstance(value, int | float) and not isinstance(value, bool)
+    if not is_number or not 0 <= value < 360:  # type: ignore[operator]
+        raise PydanticCustomError("heading", "bad heading", {})
+    return value
+
+
+Heading = Annotated[float | Literal["auto"], BeforeValidator(_heading)]
+
+
 class ControlDoc(StrictModel):
     law: Literal["linear", "bounded", "repulsive"]
     gains: PositiveVec3
@@ -149,6 +162,7 @@ class ControlDoc(StrictModel):
     rate_hz: Annotated[float, Field(ge=1, le=500)] = 20.0
     setpoint: Literal["velocity", "position", "attitude"] = "velocity"
     tracking: TrackingDoc | None = None
+    heading: Heading = "auto"
 
 
 class BarrierDoc(StrictModel):
@@ -235,17 +249,7 @@ class CameraDoc(StrictModel):
     image_width: Annotated[int, Field(ge=1)] | None = None
 
 
-def _heading(value: object) -> object:
-    # One clear sentence instead of pydantic's two (number branch and 'auto' branch).
-    if value == "auto":
-        return value
-    is_number = isinstance(value, int | float) and not isinstance(value, bool)
-    if not is_number or not 0 <= value < 360:  # type: ignore[operator]
-        raise PydanticCustomError("heading", "bad heading", {})
-    return value
 
-
-Heading = Annotated[float | Literal["auto"], BeforeValidator(_heading)]
 
 
 class SurveyDoc(StrictModel):

@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
+from gcs_swarm.coverage.coverage import square_covered_mask
 from gcs_swarm.mission.domain import Mission, PathTask, SurveyTask
 from gcs_swarm.output.metrics import COVERAGE_SPACING_M, Track
 
@@ -162,14 +163,24 @@ def coverage_map(
     targets = np.column_stack([xx[in_field], yy[in_field]])
     counts_flat = np.zeros(len(targets), dtype=np.int64)
     if len(targets):
+        # a square footprint turns with the heading commanded at each tick (one group of
+        # ticks per heading); a disc does not
+        angles = track.footprint_angle_rad() if footprint.p == np.inf else np.zeros(len(track.t_s))
+        groups = [(float(a), angles == a) for a in np.unique(angles)]
         for i in range(track.pos_m.shape[1]):
-            sensors = densified_xy(track.pos_m[:, i], track.alive[:, i], cell / 2)
-            if len(sensors) == 0:
-                continue
-            dist, _ = cKDTree(sensors).query(targets, k=1, p=footprint.p,
-                                             distance_upper_bound=footprint.half_width_m
-                                             * (1 + 1e-12))
-            counts_flat += np.isfinite(dist)
+            seen = np.zeros(len(targets), dtype=bool)
+            for angle, ticks in groups:
+                sensors = densified_xy(track.pos_m[:, i], track.alive[:, i] & ticks, cell / 2)
+                if len(sensors) == 0:
+                    continue
+                if footprint.p == np.inf:
+                    seen |= square_covered_mask(targets, sensors, footprint.half_width_m, angle)
+                    continue
+                dist, _ = cKDTree(sensors).query(targets, k=1, p=footprint.p,
+                                                 distance_upper_bound=footprint.half_width_m
+                                                 * (1 + 1e-12))
+                seen |= np.isfinite(dist)
+            counts_flat += seen
     counts = np.zeros(in_field.shape, dtype=np.int64)
     counts[in_field] = counts_flat
     return CoverageMap(lo.copy(), cell, in_field, excluded, counts)

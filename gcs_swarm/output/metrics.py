@@ -9,7 +9,12 @@ import shapely
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from gcs_swarm.coverage.coverage import covered_mask, ground_samples, region_samples
+from gcs_swarm.coverage.coverage import (
+    covered_mask,
+    ground_samples,
+    region_samples,
+    square_covered_mask,
+)
 from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.coverage.sweep import SweepMotion
 from gcs_swarm.mission.domain import BarrierTask, Mission, PathTask, SurveyTask, SweepTask
@@ -32,6 +37,15 @@ class Track:
     #: what vel_m_s is: "command" (the kinematic simulation: p' = u_i exactly) or
     #: "telemetry" (a flight: the vehicles' measured velocity, not the control input)
     vel_source: str = "command"
+    #: (T,) the heading commanded at each tick, mission ENU rad (0 east); None: north-up
+    #: (the kinematic simulation has no yaw). A square camera footprint turns with it.
+    yaw_enu_rad: FloatArray | None = None
+
+    def footprint_angle_rad(self) -> FloatArray:
+        """(T,) each tick's footprint rotation from north-up, rad counter-clockwise."""
+        if self.yaw_enu_rad is None:
+            return np.zeros(len(self.t_s))
+        return np.asarray(self.yaw_enu_rad, dtype=float) - np.pi / 2
 
     @property
     def system_ids(self) -> list[int]:
@@ -79,15 +93,14 @@ def coverage_fraction(mission: Mission, motion: RegionMotion, track: Track) -> f
         targets = motion.sample_volume(COVERAGE_SPACING_M * 2)
         return float(covered_mask(targets, track.live_points(), r_s).mean())
     if isinstance(task, SurveyTask):
-        return survey_coverage_fraction(task, track.live_points())
+        return survey_coverage_fraction(task, track)
     assert isinstance(task, PathTask)
     footprint = mission.vehicles.footprint_width_m
     if task.field_m is not None:
         targets = ground_samples(task.field_m, COVERAGE_SPACING_M)
-        sensors = track.live_points()[:, :2]
         if footprint is not None:
-            return float(covered_mask(targets, sensors, footprint / 2, p=np.inf).mean())
-        return float(covered_mask(targets, sensors, r_s).mean())
+            return float(square_footprint_covered(targets, track, footprint / 2).mean())
+        return float(covered_mask(targets, track.live_points()[:, :2], r_s).mean())
     every = max(1, len(track.t_s) // 50)
     targets = np.concatenate(
         [region_samples(motion.region_at(float(t)), 0.5) for t in track.t_s[::every]]
@@ -95,17 +108,33 @@ def coverage_fraction(mission: Mission, motion: RegionMotion, track: Track) -> f
     return float(covered_mask(targets, track.live_points(), r_s).mean())
 
 
-def survey_coverage_fraction(task: SurveyTask, sensor_pos_m: FloatArray) -> float:
+def square_footprint_covered(targets_xy: FloatArray, track: Track,
+                             half_width_m: float) -> NDArray[np.bool_]:
+    """(K,) bool: ground targets inside the square camera footprint of some live sample, each
+    footprint turned with the heading commanded at its tick (`Track.footprint_angle_rad`)."""
+    covered = np.zeros(len(targets_xy), dtype=bool)
+    angle = np.broadcast_to(track.footprint_angle_rad()[:, None], track.alive.shape)[track.alive]
+    points = track.live_points()
+    for a in np.unique(angle):
+        covered |= square_covered_mask(targets_xy, points[angle == a], half_width_m, float(a))
+    return covered
+
+
+def survey_coverage_fraction(task: SurveyTask, track: Track | FloatArray,
+                             heading_deg: float = 0.0) -> float:
     """Fraction of the field (minus exclusion zones) seen by some camera footprint.
 
     The footprint is a square of the camera's ground width centred under the vehicle and
-    aligned north-up (the coordinator flies yaw 0), hence the Chebyshev distance.
+    turned with the heading commanded (`square_footprint_covered`); for sensor positions
+    (K, 3) alone, ``heading_deg`` (compass) is that heading.
     """
     targets = ground_samples(task.field_m, COVERAGE_SPACING_M)
     for zone in task.exclusions_m:
         targets = targets[~shapely.contains_xy(shapely.Polygon(zone), targets[:, 0], targets[:, 1])]
     half = task.footprint_width_m / 2
-    return float(covered_mask(targets, sensor_pos_m[:, :2], half, p=np.inf).mean())
+    if not isinstance(track, Track):
+        return float(square_covered_mask(targets, track, half, -np.radians(heading_deg)).mean())
+    return float(square_footprint_covered(targets, track, half).mean())
 
 
 def cvt_error_m(pos_m: FloatArray, centroid_m: FloatArray) -> float:

@@ -47,6 +47,9 @@ def summarise(
         "vehicles_lost": lost,
         "final_cvt_error_m": cvt_error_m(track.pos_m[-1][alive_end], final_centroid_m[alive_end]),
     }
+    if track.yaw_enu_rad is not None:  # a flight: the headings commanded (compass degrees)
+        compass = np.round(np.degrees(np.pi / 2 - track.yaw_enu_rad) % 360.0, 6)
+        summary["headings_deg"] = sorted({float(h) for h in compass})
     summary.update(field_summary(mission, track))
     summary.update(extra or {})
     return summary

@@ -167,26 +167,32 @@ def encode_ned_batch(
     time_boot_ms: int,
     vel_ned_m_s: NDArray[np.float64],
     pos_ned_m: NDArray[np.float64] | None,
+    yaw_ned_rad: list[float] | None = None,
 ) -> list[MAVLinkMessage]:
     """SET_POSITION_TARGET_LOCAL_NED for many vehicles at once (the control tick's hot path):
     rows of ``vel_ned_m_s`` (N, 3) and, for position targets, ``pos_ned_m`` (N, 3) (rows with
-    NaN position: velocity only), each already in its vehicle's NED; yaw is left to the
-    vehicle. ValueError for a non-finite velocity."""
+    NaN position: velocity only), each already in its vehicle's NED; ``yaw_ned_rad`` (N,)
+    each vehicle's heading (0 north, + cw), None: yaw left to the vehicle. ValueError for a
+    non-finite velocity or yaw."""
     if not np.all(np.isfinite(vel_ned_m_s)):
         raise ValueError("non-finite velocity setpoint")
+    if yaw_ned_rad is not None and not all(map(math.isfinite, yaw_ned_rad)):
+        raise ValueError("non-finite yaw setpoint")
     t_ms = int(time_boot_ms) & 0xFFFFFFFF
     make = _build_position_target
     vel = vel_ned_m_s.tolist()
     pos = None if pos_ned_m is None else pos_ned_m.tolist()
+    mask_v, mask_pv = ((MASK_VELOCITY, MASK_POSITION_VELOCITY) if yaw_ned_rad is None
+                       else (MASK_VELOCITY_YAW, MASK_POSITION_VELOCITY_YAW))
     out = []
     for k, sid in enumerate(target_systems):
         vn, ve, vd = vel[k]
+        yaw = 0.0 if yaw_ned_rad is None else yaw_ned_rad[k]
         if pos is None or math.isnan(pos[k][0]):
-            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED, MASK_VELOCITY,
-                            0.0, 0.0, 0.0, vn, ve, vd, 0.0, 0.0, 0.0, 0.0, 0.0))
+            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED, mask_v,
+                            0.0, 0.0, 0.0, vn, ve, vd, 0.0, 0.0, 0.0, yaw, 0.0))
         else:
             pn, pe, pd = pos[k]
-            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED,
-                            MASK_POSITION_VELOCITY, pn, pe, pd, vn, ve, vd, 0.0, 0.0, 0.0,
-                            0.0, 0.0))
+            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED, mask_pv,
+                            pn, pe, pd, vn, ve, vd, 0.0, 0.0, 0.0, yaw, 0.0))
     return out

@@ -36,6 +36,10 @@
 #                            optional section-8 tracking-law gains (all > 0; defaults are the
 #                            paper's SITL values L1 = diag(2, 2.5, 3), L2 = diag(2.5, 3, 4),
 #                            Lij = I, mu1 = 2, mu2 = 1.5)
+#   heading: auto            compass heading (deg, 0 = north, 0 <= h < 360) every vehicle is
+#                            commanded to hold while `fly` streams setpoints; auto (default):
+#                            a survey's lane heading, north otherwise. The square camera
+#                            footprint of the coverage figures turns with it.
 # task:                      exactly one of barrier, sweep, path
 #   barrier:
 #     polygon: [[x, y, z], ...]  >= 3 distinct vertices of a planar, non-self-intersecting

@@ -3,6 +3,8 @@ the safety layer, flying point-mass quadrotors whose thrust axis follows with a 
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -93,18 +95,23 @@ def test_vehicle_outside_the_partition_holds_its_point() -> None:
 
 
 class _Tuned:
-    """A vehicle's own tuning, as its lifecycle gives it (hover thrust, yaw policy)."""
+    """A vehicle's own tuning, as its lifecycle gives it (hover thrust)."""
 
-    def __init__(self, hover_thrust_norm: float | None, attitude_yaw_enu_rad: float) -> None:
+    def __init__(self, hover_thrust_norm: float | None) -> None:
         self.hover_thrust_norm = hover_thrust_norm
-        self.attitude_yaw_enu_rad = attitude_yaw_enu_rad
 
 
-def test_each_vehicle_hovers_at_its_own_thrust_and_holds_its_autopilots_heading() -> None:
+@pytest.mark.parametrize(("heading_deg", "forward_enu"), [(0.0, [0, 1, 0]), (90.0, [1, 0, 0]),
+                                                           (None, [0, 1, 0])])
+def test_each_vehicle_hovers_at_its_own_thrust_and_holds_the_missions_heading(
+        heading_deg, forward_enu) -> None:
     mission = _mission([[0.0, 0.0, 2.0]])
+    mission = dataclasses.replace(mission, control=dataclasses.replace(
+        mission.control, heading_deg=heading_deg))
     loop = ControlLoop(mission)
-    tuned = {1: _Tuned(0.45, 0.0), 2: _Tuned(None, np.pi / 2)}  # 3: no lifecycle
-    tracker = AttitudeTracker(mission, loop.motion, loop.safety, tuning=tuned.get)
+    tuned = {1: _Tuned(0.45), 2: _Tuned(None)}  # 3: no lifecycle
+    tracker = AttitudeTracker(mission, loop.motion, loop.safety, tuning=tuned.get,
+                              yaw_enu_rad=loop.yaw_enu_rad)
     tracker.set_targets(0.0, (), np.empty((0, 3)))
     hold = {i: np.array([5.0 * i, 5.0, 3.0]) for i in (1, 2, 3)}
     pos = np.array([hold[i] for i in (1, 2, 3)])
@@ -114,6 +121,6 @@ def test_each_vehicle_hovers_at_its_own_thrust_and_holds_its_autopilots_heading(
     assert out[0].thrust_norm == pytest.approx(0.45)
     assert out[1].thrust_norm == pytest.approx(X500_THRUST.hover_thrust_norm)
     assert out[2].thrust_norm == pytest.approx(X500_THRUST.hover_thrust_norm)
-    # body x (forward) along the heading: east for yaw 0, north for pi/2
-    np.testing.assert_allclose(out[0].rot_enu_flu[:, 0], [1, 0, 0], atol=1e-12)
-    np.testing.assert_allclose(out[1].rot_enu_flu[:, 0], [0, 1, 0], atol=1e-12)
+    # body x (forward) along the commanded compass heading (default north)
+    for o in out:
+        np.testing.assert_allclose(o.rot_enu_flu[:, 0], forward_enu, atol=1e-12)

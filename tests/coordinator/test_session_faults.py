@@ -35,8 +35,8 @@ def test_nonfinite_command_for_one_vehicle_lands_it_and_the_others_finish(caplog
     session, vehicles = _fleet()
     real_tick = session.loop.tick
 
-    def nan_for_2(t_s, pos_m_by_id):  # the control law's output for vehicle 2 goes NaN
-        cmd = real_tick(t_s, pos_m_by_id)
+    def nan_for_2(t_s, pos_m_by_id, **kw):  # the control law's output for vehicle 2 goes NaN
+        cmd = real_tick(t_s, pos_m_by_id, **kw)
         if t_s >= FAULT_AT_TASK_S and 2 in cmd.sys_ids:
             vel = cmd.vel_m_s.copy()
             vel[cmd.sys_ids.index(2)] = math.nan
@@ -66,10 +66,10 @@ def test_exception_in_the_control_tick_is_logged_once_and_every_vehicle_lands(ca
     session, vehicles = _fleet()
     real_tick = session.loop.tick
 
-    def broken(t_s, pos_m_by_id):
+    def broken(t_s, pos_m_by_id, **kw):
         if t_s >= FAULT_AT_TASK_S:
             raise ZeroDivisionError("a bug in the control law")
-        return real_tick(t_s, pos_m_by_id)
+        return real_tick(t_s, pos_m_by_id, **kw)
 
     session.loop.tick = broken  # type: ignore[method-assign]
     with caplog.at_level(logging.ERROR, logger="gcs_swarm"):

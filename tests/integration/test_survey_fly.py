@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from survey_checks import EXAMPLES, check_survey_flight, with_failure
 from test_fly_helpers import fly_args, free_port_bases, read_summary
@@ -39,6 +40,27 @@ def test_fly_example_survey_covers_the_field_safely(name, tmp_path) -> None:
     summary = _fly(mission, tmp_path / "out")
     result = check_survey_flight(mission, tmp_path / "out", summary, ALTITUDE_TOL_M)
     assert result["gap_m"] <= 0.5, result
+    if name == "rectangular-plot":  # heading: 75 in the file: the lanes', commanded as yaw
+        assert summary["headings_deg"] == [75.0]
+        _assert_yaw_on_the_wire(tmp_path / "out", summary, 75.0)
+
+
+def _assert_yaw_on_the_wire(out: Path, summary: dict, heading_deg: float) -> None:
+    """Every SET_POSITION_TARGET_LOCAL_NED of the task carries the heading as yaw (NED rad,
+    0 north, + clockwise: the compass heading; the vehicles' frames are within metres of the
+    mission origin, so their north is the mission's to well under 1e-4 rad)."""
+    from pymavlink import mavutil
+
+    events = summary["events"]
+    start = next(float(e.split()[0]) for e in events if e.endswith("phase run"))
+    end = next(float(e.split()[0]) for e in events if e.endswith("phase end"))
+    log = mavutil.mavlink_connection(str(out / "flight.tlog"))
+    yaws = []
+    while (m := log.recv_match(type="SET_POSITION_TARGET_LOCAL_NED")) is not None:
+        if start <= m.time_boot_ms / 1000.0 <= end:
+            assert m.type_mask & 0x400 == 0  # yaw not ignored
+            yaws.append(m.yaw)
+    assert yaws and np.allclose(yaws, np.radians(heading_deg), atol=1e-4)
 
 
 def test_fly_irregular_field_with_a_vehicle_killed_replans_and_covers(tmp_path) -> None:

@@ -68,11 +68,10 @@ def test_a_value_registers_once() -> None:
         register_autopilot(MAV_AUTOPILOT_PX4)(PX4Strategy)
 
 
-def test_px4_hover_thrust_and_yaw_policy() -> None:
+def test_px4_hover_thrust() -> None:
     px4 = PX4Strategy()
     assert px4.hover_thrust_param == "MPC_THR_HOVER"
     # MPC_THR_HOVER's range is 0.1..0.8 (PX4 mc_pos_control_params.c)
     assert px4.hover_thrust_norm(0.592) == pytest.approx(0.592)
     assert px4.hover_thrust_norm(1.0) is None and px4.hover_thrust_norm(0.05) is None
-    assert px4.attitude_yaw_enu_rad == 0.0
     assert px4.params_bytewise

@@ -1,5 +1,5 @@
 """Per-autopilot strategies: mode numbers, command parameters, preflight (failsafe)
-parameters, hover thrust and yaw policy, chosen from HEARTBEAT.autopilot by `strategy_for`.
+parameters and hover thrust, chosen from HEARTBEAT.autopilot by `strategy_for`.
 
 Every module of this package is imported here, so a strategy module registers itself
 (`register_autopilot`) just by being in the package: adding an autopilot is one new file.

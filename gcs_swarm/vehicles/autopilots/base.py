@@ -2,9 +2,9 @@
 
 The coordinator speaks only in `FlightMode` values and asks the vehicle's strategy for the
 numbers: HEARTBEAT custom_mode decoding, DO_SET_MODE parameters, which mode follows external
-setpoints, the parameters read and written before arming (the setpoint-loss failsafe), the
-parameter that holds the hover thrust (the attitude form's thrust normalisation) and the
-heading held in attitude setpoints (the yaw policy).
+setpoints, the parameters read and written before arming (the setpoint-loss failsafe) and the
+parameter that holds the hover thrust (the attitude form's thrust normalisation). The heading
+is not the autopilot's: every setpoint commands the mission's (`ControlLoop.yaw_enu_rad`).
 
 A strategy is chosen from HEARTBEAT.autopilot (MAV_AUTOPILOT) through the registry in
 `autopilots.registry`. Adding ArduPilot means adding one file, `autopilots/ardupilot.py`, with
@@ -107,14 +107,6 @@ class AutopilotStrategy(Protocol):
     def hover_thrust_param(self) -> str | None:
         """The parameter that holds the collective thrust (0..1) the vehicle hovers at (PX4
         MPC_THR_HOVER), None if the autopilot has none."""
-        ...
-
-    @property
-    def attitude_yaw_enu_rad(self) -> float:
-        """Yaw policy: the heading every vehicle holds in attitude setpoints, mission ENU rad
-        (0 = east). Velocity and position setpoints leave yaw to the autopilot; a strategy
-        whose autopilot would then turn (ArduPilot's WP_YAW_BEHAVIOR) sets that parameter in
-        `preflight_params`."""
         ...
 
     def preflight_params(self, *, hold_on_link_loss: bool) -> tuple[ParamSetting, ...]:

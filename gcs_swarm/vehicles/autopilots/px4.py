@@ -115,7 +115,6 @@ class PX4Strategy:
     unset_param = _NAN
     params_bytewise = True
     hover_thrust_param = "MPC_THR_HOVER"
-    attitude_yaw_enu_rad = 0.0
 
     def preflight_params(self, *, hold_on_link_loss: bool) -> tuple[ParamSetting, ...]:
         # COM_OF_LOSS_T: how long without setpoints before the failsafe (read, reported)

@@ -62,7 +62,6 @@ class UnknownAutopilot:
     unset_param = 0.0
     params_bytewise = True
     hover_thrust_param: str | None = None
-    attitude_yaw_enu_rad = 0.0
 
     def __init__(self, autopilot_id: int) -> None:
         self.autopilot_id = autopilot_id
