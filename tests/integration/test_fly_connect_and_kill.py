@@ -3,7 +3,6 @@ killed with SIGKILL mid-mission: each vehicle's own offboard-loss failsafe takes
 
 from __future__ import annotations
 
-import re
 import signal
 import time
 
@@ -117,9 +116,11 @@ def test_fly_connect_to_separately_started_simulator(tmp_path) -> None:
                 fly.kill()
         assert fly.returncode == 0, out + err
         # no origin in the mission: the lowest system id's home, said and recorded
-        assert re.search(r"mission origin: the home of vehicle 1, the lowest system id of "
-                         r"\[1, 2, 3\]", out), out
-        assert read_summary(tmp_path / "out")["mission_origin"]["source"] == "vehicle 1's home"
+        assert "mission origin: the home of vehicle 1" in out, out
+        summary = read_summary(tmp_path / "out")
+        assert any("mission origin: the home of vehicle 1, the lowest system id of [1, 2, 3]"
+                   in e for e in summary["events"])
+        assert summary["mission_origin"]["source"] == "vehicle 1's home"
         assert "phase done" in out and "Traceback" not in err
     finally:
         stop(sim)

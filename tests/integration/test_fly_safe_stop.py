@@ -388,8 +388,8 @@ import dataclasses
 import numpy as np
 from gcs_swarm.coordinator import loop as _loop
 _real_tick = _loop.ControlLoop.tick
-def _tick(self, t_s, pos_m_by_id):  # the control law's output for vehicle 2 becomes NaN
-    cmd = _real_tick(self, t_s, pos_m_by_id)
+def _tick(self, t_s, pos_m_by_id, **kw):  # the control law's output for vehicle 2 becomes NaN
+    cmd = _real_tick(self, t_s, pos_m_by_id, **kw)
     if t_s >= {INJECT_NAN_AT_TASK_S} and 2 in cmd.sys_ids:
         k = cmd.sys_ids.index(2)
         vel = cmd.vel_m_s.copy()

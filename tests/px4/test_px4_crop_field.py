@@ -88,3 +88,24 @@ def test_system_ids_21_to_23_are_named_in_every_output(flights) -> None:
     assert sorted(summary["distance_flown_m"]) == ["21", "22", "23"]
     assert any("connected: vehicles [21, 22, 23]" in e for e in summary["events"])
     assert summary["mission_origin"]["source"] == "vehicle 21's home"
+
+
+def test_attitude_and_thrust_plots_get_px4s_streams(flights) -> None:
+    """fly asks for ATTITUDE and ATTITUDE_TARGET at 5 Hz (flight.tlog's attitude and thrust
+    figures): PX4 sends both, in every mode, over the whole flight (4 Hz allows for the
+    streams' phase at the ends)."""
+    from gcs_swarm.output.tlog_reader import read_flight_attitude
+
+    code, out = flights["velocity"]
+    assert code == 0
+    events = _summary(out)["events"]
+    start = next(float(e.split()[0]) for e in events if e.endswith("phase run"))
+    end = next(float(e.split()[0]) for e in events if e.endswith("phase end"))
+    flight = read_flight_attitude(out / "flight.tlog")
+    for sid in (1, 2, 3):
+        att, thrust = flight.attitude[sid], flight.thrust[sid]
+        assert thrust.source == "ATTITUDE_TARGET"  # PX4's own, not what fly sent
+        for t_s in (att.t_s, thrust.t_s):
+            assert len(t_s) >= 4.0 * (end - start), sid
+            assert np.diff(t_s).max() < 1.0, sid  # no hole in the plots
+    assert (out / "attitude.png").exists() and (out / "thrust.png").exists()
