@@ -60,6 +60,9 @@ LOCKSTEP_DEAD_WALL_S = 15.0
 #: lockstep: wall seconds a survey re-plan may hold the simulator (it is waited for, so the
 #: hold lasts the same simulation time whatever the machine's load)
 REPLAN_WAIT_WALL_S = 120.0
+#: lockstep: largest datagram of joined packets to the simulator, bytes (an Ethernet MTU less
+#: the IP and UDP headers: a ``--connect``ed ``sim-bridge --lockstep`` may be on a network)
+COALESCE_MAX_BYTES = 1472
 fly_log = logging.getLogger("gcs_swarm.fly")
 
 
@@ -99,10 +102,14 @@ class FlyApp:
         return on_bytes
 
     def flush(self) -> None:
-        """Send everything the core has queued, each packet on its path's transport."""
+        """Send everything the core has queued, each packet on its path's transport; to a
+        lockstep simulator, each path's packets in as few datagrams as they fit in
+        (`coalesce`)."""
         out = self.core.datagrams_to_send(self.clock.now_s())
         if not out:
             return
+        if self.core.lockstep is not None and len(out) > 1:
+            out = coalesce(out)
         transports = self.transports
         if len(transports) == 1:
             transports[0].send_many((raw, peer) for raw, (_, peer) in out)
@@ -202,6 +209,31 @@ class FlyApp:
             await asyncio.wait_for(asyncio.wrap_future(fut), REPLAN_WAIT_WALL_S)
         except Exception:  # its error is the re-planner's to report, at its next update
             return
+
+
+def coalesce(packets: list[tuple[bytes, tuple[int, Hashable]]],
+             max_bytes: int = COALESCE_MAX_BYTES) -> list[tuple[bytes, tuple[int, Hashable]]]:
+    """The packets of each path joined into datagrams of at most ``max_bytes`` (whole packets,
+    in order; a longer packet alone). For a lockstep simulator only: sim-bridge parses every
+    packet of a datagram in order, and one datagram per vehicle per tick (its setpoint, then
+    its grant) wakes it once instead of twice."""
+    joined: dict[tuple[int, Hashable], list[bytes]] = {}
+    size: dict[tuple[int, Hashable], int] = {}
+    out: list[tuple[bytes, tuple[int, Hashable]]] = []
+    for raw, path in packets:
+        held = joined.get(path)
+        if held is None:
+            joined[path] = [raw]
+            size[path] = len(raw)
+            continue
+        if size[path] + len(raw) > max_bytes:
+            out.append((b"".join(held), path))
+            held.clear()
+            size[path] = 0
+        held.append(raw)
+        size[path] += len(raw)
+    out.extend((b"".join(held), path) for path, held in joined.items() if held)
+    return out
 
 
 def write_fly_outputs(out: Path, session: CoordinatorSession, *,

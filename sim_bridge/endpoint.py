@@ -7,6 +7,12 @@ peer sends to it, it also answers that peer's source address (the last sender), 
 socket bound to 18570+i sends everything to 14550 too and accepts commands from there.
 Signing: when a key is set, both sockets verify incoming packets with one verifier (one replay
 state per vehicle) and drop what fails.
+
+``coalesce``: packets are held and sent by ``flush`` as few datagrams as they fit in (up to
+COALESCE_MAX_BYTES each, whole packets only; MAVLink over UDP allows several packets per
+datagram and every receiver parses them in order). A lockstep simulator flushes after each
+batch of steps and after its status, so the ground station wakes once per vehicle per grant
+instead of once per message; free-running, each packet is its own datagram, as PX4 sends.
 """
 
 from __future__ import annotations
@@ -25,6 +31,10 @@ from gcs_swarm.mavlink import (
 from gcs_swarm.mavlink.udp import Address
 
 FramesHandler = Callable[[int, list[Frame]], None]
+
+#: Largest coalesced datagram, bytes: fits a 1500-byte Ethernet MTU with IP and UDP headers
+#: (an external ``sim-bridge --lockstep`` may be reached over a network, not only loopback).
+COALESCE_MAX_BYTES = 1472
 
 
 @dataclass(frozen=True)
@@ -59,12 +69,30 @@ class _Channel:
         self.remote = remote
         self.parser = parser
         self.last_sender: Address | None = None
+        self._held: list[bytes] = []
+        self._held_bytes = 0
 
     def send(self, raw: bytes) -> None:
         self.sock.sendto(raw, self.remote)
         last = self.last_sender
         if last is not None and last != self.remote:
             self.sock.sendto(raw, last)
+
+    def hold(self, raw: bytes) -> None:
+        """Keep a packet for the next ``flush`` (a full datagram's worth goes out now)."""
+        if self._held_bytes + len(raw) > COALESCE_MAX_BYTES and self._held:
+            self.flush()
+        self._held.append(raw)
+        self._held_bytes += len(raw)
+
+    def flush(self) -> None:
+        """Send the held packets as one datagram."""
+        if not self._held:
+            return
+        held = self._held
+        self._held = []
+        self._held_bytes = 0
+        self.send(held[0] if len(held) == 1 else b"".join(held))
 
 
 class VehicleEndpoint:
@@ -81,8 +109,10 @@ class VehicleEndpoint:
         ports: PortPlan | None = None,
         signing_key: SigningKey | None = None,
         gcs_mirror: bool = False,
+        coalesce: bool = False,
     ) -> None:
         self.instance = instance
+        self.coalesce = coalesce
         self.ports = ports or PortPlan()
         self._on_frames = on_frames
         self.verifier = SignatureVerifier(signing_key) if signing_key is not None else None
@@ -127,9 +157,19 @@ class VehicleEndpoint:
         return self._channels[0].remote
 
     def send(self, raw: bytes) -> None:
-        """Send one packet on every channel (default remote and last sender)."""
+        """Send one packet on every channel (default remote and last sender); with
+        ``coalesce``, at the next ``flush``."""
+        if self.coalesce:
+            for channel in self._channels:
+                channel.hold(raw)
+            return
         for channel in self._channels:
             channel.send(raw)
+
+    def flush(self) -> None:
+        """Send what ``coalesce`` held, in order (nothing to do without it)."""
+        for channel in self._channels:
+            channel.flush()
 
     @property
     def signing_counters(self) -> SigningCounters | None:

@@ -409,6 +409,7 @@ class SimBridge:
                         ports=self.config.ports,
                         signing_key=self.config.signing_key,
                         gcs_mirror=self.config.gcs_mirror,
+                        coalesce=self.grants is not None,
                     )
                 )
         except OSError:
@@ -489,10 +490,13 @@ class SimBridge:
         while True:
             self._step_batch(grants.may_step)
             if grants.may_step(clock.now_s, dt_s):  # paced by --speed, or out of budget
+                self._flush()
                 await self._pace()
                 continue
             if grants.status_due(clock.now_s):
                 self._send_status()
+            else:
+                self._flush()
             self._granted.clear()
             try:
                 await asyncio.wait_for(self._granted.wait(), STATUS_REPEAT_WALL_S)
@@ -521,6 +525,12 @@ class SimBridge:
         msg = grants.status(self.clock.now_s)
         for i, endpoint in enumerate(self.endpoints):
             endpoint.send(world.packers[i].pack(msg))
+            endpoint.flush()
+
+    def _flush(self) -> None:
+        """Lockstep: send what the endpoints held (`VehicleEndpoint.coalesce`)."""
+        for endpoint in self.endpoints:
+            endpoint.flush()
 
     def _send(self, instance: int, raw: bytes) -> None:
         if instance < len(self.endpoints):
