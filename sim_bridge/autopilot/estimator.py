@@ -52,23 +52,37 @@ SMOOTH_TAU_S = 0.3
 
 class _OU:
     """One Ornstein-Uhlenbeck component of ``dim`` axes, started from its stationary law, seen
-    through a first-order low-pass (``value``)."""
+    through a first-order low-pass (``value``, a list of ``dim`` floats). Its draws come from
+    `EstimateError.step` (one draw for every component: the same stream, fewer calls)."""
 
     def __init__(self, sigma: float, tau_s: float, dim: int, rng: np.random.Generator) -> None:
         self.sigma = sigma
         self.tau_s = tau_s
-        self.rng = rng
-        self._raw = rng.normal(0.0, 1.0, dim) * sigma if sigma > 0.0 else np.zeros(dim)
-        self.value = self._raw.copy()
+        self.dim = dim
+        start = rng.normal(0.0, 1.0, dim) * sigma if sigma > 0.0 else np.zeros(dim)
+        self._raw: list[float] = start.tolist()
+        self.value: list[float] = list(self._raw)
+        self._coeffs_dt_s = math.nan
+        self._coeffs = (0.0, 0.0, 0.0, 0.0)
 
-    def step(self, dt_s: float) -> None:
-        if self.sigma <= 0.0 or dt_s <= 0.0:
-            return
-        a = math.exp(-dt_s / self.tau_s)
-        noise = self.rng.normal(0.0, 1.0, len(self._raw))
-        self._raw = a * self._raw + self.sigma * math.sqrt(1.0 - a * a) * noise
-        b = math.exp(-dt_s / SMOOTH_TAU_S)
-        self.value = b * self.value + (1.0 - b) * self._raw
+    @property
+    def active(self) -> bool:
+        """It moves (and draws noise) at all."""
+        return self.sigma > 0.0
+
+    def step(self, dt_s: float, noise: list[float], at: int) -> None:
+        """Advance by dt_s > 0 with standard normal draws ``noise[at:at + dim]``."""
+        if dt_s != self._coeffs_dt_s:  # the autopilot's period: computed once
+            a = math.exp(-dt_s / self.tau_s)
+            b = math.exp(-dt_s / SMOOTH_TAU_S)
+            self._coeffs = (a, self.sigma * math.sqrt(1.0 - a * a), b, 1.0 - b)
+            self._coeffs_dt_s = dt_s
+        a, c, b, b1 = self._coeffs
+        raw, value = self._raw, self.value
+        for k in range(self.dim):
+            r = a * raw[k] + c * noise[at + k]
+            raw[k] = r
+            value[k] = b * value[k] + b1 * r
 
 
 class EstimateError:
@@ -78,23 +92,32 @@ class EstimateError:
 
     def __init__(self, rng: np.random.Generator, spec: NoiseSpec = NoiseSpec()) -> None:
         self.spec = spec
+        self.rng = rng
         self._h_slow = _OU(spec.horizontal_slow_m, spec.horizontal_slow_tau_s, 2, rng)
         self._h_fast = _OU(spec.horizontal_fast_m, spec.horizontal_fast_tau_s, 2, rng)
         self._v = _OU(spec.vertical_m, spec.vertical_tau_s, 1, rng)
         self._v_slow = _OU(spec.vertical_slow_m, spec.vertical_slow_tau_s, 1, rng)
+        self._moving = [c for c in (self._h_slow, self._h_fast, self._v, self._v_slow)
+                        if c.active]
+        self._draws = sum(c.dim for c in self._moving)
         self.ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.slow_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self._refresh()
 
     def _refresh(self) -> None:
         hs, vs = self._h_slow.value, self._v_slow.value
-        self.slow_ned_m = (float(hs[0]), float(hs[1]), float(vs[0]))
-        h = hs + self._h_fast.value
-        self.ned_m = (float(h[0]), float(h[1]),
-                      float(self._v.value[0] + self._v_slow.value[0]))
+        self.slow_ned_m = (hs[0], hs[1], vs[0])
+        hf = self._h_fast.value
+        self.ned_m = (hs[0] + hf[0], hs[1] + hf[1], self._v.value[0] + vs[0])
 
     def step(self, dt_s: float) -> None:
-        """Advance every component by ``dt_s`` seconds."""
-        for c in (self._h_slow, self._h_fast, self._v, self._v_slow):
-            c.step(dt_s)
+        """Advance every component by ``dt_s`` seconds (one draw of standard normals for all,
+        in the components' order: the stream their own draws would take)."""
+        if dt_s <= 0.0 or not self._moving:
+            return
+        noise = self.rng.standard_normal(self._draws).tolist()
+        at = 0
+        for c in self._moving:
+            c.step(dt_s, noise, at)
+            at += c.dim
         self._refresh()
