@@ -21,6 +21,10 @@ on every call at ``control_rate_hz`` (250 Hz); the ratio must be a whole number.
 Attitude targets (``attitude_quat_wxyz`` + ``thrust_norm``) enter at step 4, body-rate targets
 (``body_rate_rad_s`` + ``thrust_norm``) at step 5; thrust_norm 0..1 maps linearly onto
 0..4 rotor_thrust_max_n. ``motors_on`` False gives zero thrust and resets the integrators.
+
+With numba (a dependency), steps 4-5 and the thrust of every call run as one compiled kernel
+(`sim_bridge.flight.kernels.inner_loop`, the same arithmetic per vehicle); the numpy form
+below is the reference.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim_bridge.flight import kernels
 from sim_bridge.flight.dynamics import RateError, validate_rates
 from sim_bridge.flight.mixer import XMixer
 from sim_bridge.flight.params import GRAVITY_M_S2, VehicleParams
@@ -174,6 +179,11 @@ class FlightController:
         # (omega omega^T).ravel() @ _gyro = omega x (I omega) for the diagonal inertia.
         self._gyro = np.zeros((9, 3))
         self._gyro[5, 0], self._gyro[6, 1], self._gyro[1, 2] = iz - iy, ix - iz, iy - ix
+        self._gyro3 = np.array([iz - iy, ix - iz, iy - ix])
+        self._no_mode = np.zeros(n, dtype=bool)
+        self._no_limit = np.zeros((n, 3), dtype=bool)
+        #: steps 4-5 as the compiled `kernels.inner_loop` instead of the numpy form
+        self.compiled = kernels.AVAILABLE
         self._att_gain_pos = 2.0 * self.gains.att_p
         self._rate_i_dt: tuple[float, FloatArray] = (0.0, np.zeros(3))
         self._vel_int = np.zeros((n, 3))
@@ -255,10 +265,22 @@ class FlightController:
                 self._last_pos_mode = None
 
         quat = state.quat_wxyz
-        rot = rotmat_flat(quat)  # (N,9) row-major
         self._since_pos_s += dt_s
         self._calls += 1
-        if self._pos_due or self._calls >= self.position_every:
+        position_due = self._pos_due or self._calls >= self.position_every
+        if self.compiled:
+            if position_due:
+                rot = rotmat_flat(quat)  # (N,9) row-major
+                self._position_loop(state, target, rot, pos_mode, extra_acc_enu_m_s2)
+            if any_att or any_rate:
+                thrust, q_sp, rate_sp, torque, rotor = self._inner_compiled(
+                    state, target, dt_s, pos_mode, att_mode, rate_mode)
+            else:
+                thrust, q_sp, rate_sp, torque, rotor = self._inner_compiled(
+                    state, target, dt_s, pos_mode, self._no_mode, self._no_mode)
+            return self._mix(thrust, torque, q_sp, rate_sp, motors_on, all_on, rotor)
+        rot = rotmat_flat(quat)  # (N,9) row-major
+        if position_due:
             self._position_loop(state, target, rot, pos_mode, extra_acc_enu_m_s2)
 
         # --- thrust along the current body z, attitude setpoint ------------------------------
@@ -293,8 +315,42 @@ class FlightController:
         rate_sp = np.minimum(np.maximum(rate_sp, -rate_max), rate_max)
 
         torque = self._rate_control(state.omega_body_rad_s, rate_sp, dt_s)
-        rotor = self.mixer.mix(thrust, torque)
+        return self._mix(thrust, torque, q_sp, rate_sp, motors_on, all_on)
 
+    def _inner_compiled(
+        self, state: FleetState, target: ControlTarget, dt_s: float, pos_mode: BoolArray,
+        att_mode: BoolArray, rate_mode: BoolArray,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray | None]:
+        """Thrust, attitude P and body-rate PI of every vehicle (`kernels.inner_loop`):
+        (thrust (N,) [N], attitude setpoint (N,4), rate setpoint (N,3), torque (N,3), rotor
+        thrusts (N,4) of the plain inverse mix, None if one saturates)."""
+        g, lim, p = self.gains, self.limits, self.params
+        if self._rate_i_dt[0] != dt_s:
+            self._rate_i_dt = (dt_s, g.rate_i * dt_s)
+        mixer = self.mixer
+        any_limited = mixer.any_limited and mixer.limited.shape == self._rate_int.shape
+        thrust, q_sp, rate_sp, self._rate_int, torque, rotor, fits = kernels.inner_loop(
+            state.quat_wxyz, state.omega_body_rad_s, self._force_sp_n, self._q_pos_sp,
+            pos_mode, att_mode, rate_mode, target.attitude_quat_wxyz, target.body_rate_rad_s,
+            target.thrust_norm, p.hover_thrust_norm, p.thrust_max_n,
+            lim.thrust_min_norm * p.thrust_max_n, self._yaw_rate_ff, self._yaw_ff_active,
+            self._att_gain_pos, lim.rate_max_rad_s, g.rate_p, self._rate_i_dt[1],
+            g.rate_int_max_rad_s2, self._rate_int,
+            mixer.limited if any_limited else self._no_limit, any_limited, self._inertia,
+            self._gyro3, mixer.torque_columns, mixer.rotor_max_n)
+        return thrust, q_sp, rate_sp, torque, rotor if fits else None
+
+    def _mix(
+        self, thrust: FloatArray, torque: FloatArray, q_sp: FloatArray, rate_sp: FloatArray,
+        motors_on: BoolArray, all_on: bool, unsaturated: FloatArray | None = None,
+    ) -> FloatArray:
+        """Step 6 and the outputs kept for telemetry; rotors of vehicles with motors off 0.
+        ``unsaturated``: the plain inverse mix, already known to fit the rotors' range."""
+        if unsaturated is not None:
+            self.mixer.note_unsaturated(len(unsaturated))
+            rotor = unsaturated
+        else:
+            rotor = self.mixer.mix(thrust, torque)
         if not all_on:
             off = ~np.asarray(motors_on, dtype=bool)
             self._clear(off)

@@ -50,6 +50,8 @@ class XMixer:
         self._cols_rp = inv[:, 1:3].T.copy()  # (2,4)
         self._col_yaw = inv[:, 3].copy()
         self._cols_torque = inv[:, 1:].T.copy()  # (3,4)
+        #: (3,4) rotor thrusts [N] per unit body torque [N m] of the plain inverse
+        self.torque_columns = self._cols_torque
         self.rotor_max_n = params.rotor_thrust_max_n
         # Which body axes the last mix() could not deliver in full (roll, pitch, yaw), (N,3):
         # the rate controller stops integrating on them (PX4's saturation-based anti-windup).
@@ -72,11 +74,7 @@ class XMixer:
         # Fast path: nothing saturates, the plain inverse is exact.
         u = torque_body_nm @ self._cols_torque + (thrust_n * 0.25)[:, None]
         if u.min() >= 0.0 and u.max() <= hi:
-            if len(self._none_limited) != len(u):
-                self._none_limited = np.zeros((len(u), 3), dtype=bool)
-                self._none_limited.flags.writeable = False
-            self.limited = self._none_limited
-            self.any_limited = False
+            self.note_unsaturated(len(u))
             return u
         u_rp = torque_body_nm[:, :2] @ self._cols_rp  # (N,4), zero-mean per row
         spread = u_rp.max(axis=1) - u_rp.min(axis=1)
@@ -98,6 +96,15 @@ class XMixer:
         self.limited = np.stack((rp_limited, rp_limited, k < 1.0), axis=1)
         self.any_limited = bool(self.limited.any())
         return clamp(u, 0.0, hi)
+
+    def note_unsaturated(self, n: int) -> None:
+        """Record that the last mix of n vehicles delivered every axis in full (no rotor
+        outside its range: the plain inverse, as computed by `mix` or a compiled kernel)."""
+        if len(self._none_limited) != n:
+            self._none_limited = np.zeros((n, 3), dtype=bool)
+            self._none_limited.flags.writeable = False
+        self.limited = self._none_limited
+        self.any_limited = False
 
     def wrench(self, rotor_thrust_n: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Collective thrust (N,) [N] and body torques (N,3) [N m] of (N,4) rotor thrusts."""

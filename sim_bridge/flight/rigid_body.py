@@ -18,6 +18,10 @@ Integrators (fixed step h = 1 / physics_rate_hz):
   per step; ``tests/sim_bridge/flight/test_flight_integrator.py`` bounds its error against RK4.
 - ``"rk4"``: classical Runge-Kutta on (p, v, q, Omega), quaternion renormalised each step.
 
+With numba (a dependency), the semi-implicit step runs as one compiled kernel per step
+(`sim_bridge.flight.kernels.rigid_substep`, the same arithmetic per vehicle); the numpy form
+below is the reference, and what RK4 uses.
+
 Ground contact (plane z = ground_z_m, the vehicle's reference point = its centre of mass):
 a vehicle resting on the ground stays there (v = Omega = 0, level at its yaw) until its thrust's
 vertical component exceeds its weight; a vehicle reaching the plane from above is stopped on
@@ -32,6 +36,7 @@ from typing import Literal
 
 import numpy as np
 
+from sim_bridge.flight import kernels
 from sim_bridge.flight.dynamics import (
     SensorNoise,
     WindModel,
@@ -115,6 +120,10 @@ class RigidBodyFleet:
         self._gyro[6, 1] = -(ix - iz) / iy
         self._gyro[1, 2] = -(iy - ix) / iz
         self._all_enabled = True
+        self._gyro3 = np.array([self._gyro[5, 0], self._gyro[6, 1], self._gyro[1, 2]])
+        self._no_wind = np.zeros((self.n, 3))
+        #: the compiled step (`kernels.rigid_substep`) instead of the numpy form
+        self.compiled = kernels.AVAILABLE and integrator == "semi_implicit"
 
     # -- interface -------------------------------------------------------------------------
 
@@ -123,6 +132,11 @@ class RigidBodyFleet:
         cmd = np.asarray(rotor_thrust_cmd_n, dtype=float)
         if cmd.shape != (self.n, 4):
             raise ValueError(f"rotor_thrust_cmd_n must have shape ({self.n}, 4), got {cmd.shape}")
+        if self.compiled:
+            steps = 1 if dt_s == self._h else substeps_for(dt_s, self.physics_rate_hz)
+            for _ in range(steps):
+                self._compiled_substep(cmd)
+            return
         # First-order motor lag: t <- cmd + (t - cmd) keep = t keep + cmd (1 - keep).
         cmd_in = clamp(cmd, 0.0, self.params.rotor_thrust_max_n) * (1.0 - self._motor_keep)
         if not self._all_enabled:
@@ -204,6 +218,24 @@ class RigidBodyFleet:
             pos, vel, quat, omega, acc = self._rk4(thrust, torque, wind)
         quat /= np.sqrt((quat * quat).sum(axis=1))[:, None]
         self._apply_ground(pos, vel, quat, omega, acc)
+
+    def _compiled_substep(self, cmd: FloatArray) -> None:
+        """`_substep` as one compiled kernel (motor lag and enable mask included)."""
+        s = self.state
+        p = self.params
+        wind = self.wind.advance(self._h) if self.wind.active else None
+        rotor, pos, vel, quat, omega, acc, ground = kernels.rigid_substep(
+            s.rotor_thrust_n, cmd, self.motors_enabled, p.rotor_thrust_max_n,
+            self._motor_keep, self._alloc_t, s.pos_enu_m, s.vel_enu_m_s, s.quat_wxyz,
+            s.omega_body_rad_s, self._no_wind if wind is None else wind, wind is not None,
+            s.on_ground, self._neg_drag_per_mass, self._inv_mass, self._gyro3,
+            self._inv_inertia, self._ang_drag_per_inertia, self._h, GRAVITY_M_S2,
+            self.ground_z_m)
+        s.rotor_thrust_n = rotor
+        if ground:
+            self._apply_ground(pos, vel, quat, omega, acc)
+        else:
+            s.pos_enu_m, s.vel_enu_m_s, s.quat_wxyz, s.omega_body_rad_s = pos, vel, quat, omega
 
     def _rk4(
         self, thrust: FloatArray, torque: FloatArray, wind: FloatArray | None

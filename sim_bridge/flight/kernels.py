@@ -1,0 +1,242 @@
+"""Compiled per-step kernels of the rigid-body dynamics and the flight controller's inner loops.
+
+The world takes one physics step (rigid body) and one inner controller pass (attitude P,
+body-rate PI) per vehicle at 250 Hz. Written with numpy on (N,3) arrays, each is some sixty
+array operations whose per-call overhead (~1 us each) dominates for a few vehicles: ~150 us a
+step for 3. These kernels do the same arithmetic per vehicle in scalars, compiled by numba
+(cached on disk after the first run), in a few microseconds for any N. The numpy forms in
+``rigid_body`` and ``control`` stay the reference (RK4, wind, and no numba installed);
+``tests/sim_bridge/flight/test_flight_kernels.py`` checks that both agree to rounding.
+
+``AVAILABLE`` is False without numba; then nothing here may be called.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+try:
+    from numba import njit
+    from numba.core import config as _numba_config
+except ImportError:  # numba is a dependency; a bare install still runs on numpy
+    AVAILABLE = False
+else:
+    AVAILABLE = True
+
+
+def _compiled(fn: Callable[..., Any]) -> Any:
+    """fn compiled by numba with an on-disk cache (next to this module if writable, else
+    numba's user-wide cache, else a per-user directory under the temp dir, else none)."""
+    if not AVAILABLE:
+        return fn
+    try:
+        return njit(cache=True, nogil=True, error_model="numpy")(fn)
+    except RuntimeError:  # "cannot cache function ...: no locator available"
+        pass
+    saved = _numba_config.CACHE_DIR  # type: ignore[attr-defined]
+    try:
+        _numba_config.CACHE_DIR = os.path.join(  # type: ignore[attr-defined]
+            tempfile.gettempdir(), f"sim_bridge-numba-{os.getuid()}")
+        return njit(cache=True, nogil=True, error_model="numpy")(fn)
+    except (RuntimeError, OSError):
+        return njit(nogil=True, error_model="numpy")(fn)
+    finally:
+        _numba_config.CACHE_DIR = saved  # type: ignore[attr-defined]
+
+
+def _rigid_substep(
+    rotor: np.ndarray, cmd: np.ndarray, enabled: np.ndarray, rotor_max_n: float,
+    keep: float, alloc_t: np.ndarray, pos: np.ndarray, vel: np.ndarray, quat: np.ndarray,
+    omega: np.ndarray, wind: np.ndarray, use_wind: bool, on_ground: np.ndarray,
+    neg_drag_per_mass: np.ndarray, inv_mass: float, gyro: np.ndarray,
+    inv_inertia: np.ndarray, ang_drag_per_inertia: np.ndarray, h: float, gravity: float,
+    ground_z: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """One semi-implicit Euler step of every vehicle (`RigidBodyFleet`'s model): motor lag,
+    wrench, drag, gravity, gyroscopic term, the exact exponential map of the new body rate.
+    Returns new (rotor, pos, vel, quat, omega, acc) arrays and whether the ground may hold a
+    vehicle (one resting, or one at or below the plane): `RigidBodyFleet._apply_ground` then.
+    ``gyro``: (-(Iz-Iy)/Ix, -(Ix-Iz)/Iy, -(Iy-Ix)/Iz)."""
+    n = pos.shape[0]
+    rotor_o = np.empty((n, 4))
+    pos_o = np.empty((n, 3))
+    vel_o = np.empty((n, 3))
+    quat_o = np.empty((n, 4))
+    omega_o = np.empty((n, 3))
+    acc_o = np.empty((n, 3))
+    lag_in = 1.0 - keep
+    ground = False
+    for i in range(n):
+        t = np.empty(4)
+        for k in range(4):
+            c = min(max(cmd[i, k], 0.0), rotor_max_n) * lag_in
+            if not enabled[i]:
+                c = 0.0
+            t[k] = rotor[i, k] * keep + c
+            rotor_o[i, k] = t[k]
+        thrust = t[0] * alloc_t[0, 0] + t[1] * alloc_t[1, 0] + t[2] * alloc_t[2, 0] \
+            + t[3] * alloc_t[3, 0]
+        tau0 = t[0] * alloc_t[0, 1] + t[1] * alloc_t[1, 1] + t[2] * alloc_t[2, 1] \
+            + t[3] * alloc_t[3, 1]
+        tau1 = t[0] * alloc_t[0, 2] + t[1] * alloc_t[1, 2] + t[2] * alloc_t[2, 2] \
+            + t[3] * alloc_t[3, 2]
+        tau2 = t[0] * alloc_t[0, 3] + t[1] * alloc_t[1, 3] + t[2] * alloc_t[2, 3] \
+            + t[3] * alloc_t[3, 3]
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        r00 = w * w + x * x - y * y - z * z
+        r01 = 2.0 * (x * y) - 2.0 * (w * z)
+        r02 = 2.0 * (x * z) + 2.0 * (w * y)
+        r10 = 2.0 * (x * y) + 2.0 * (w * z)
+        r11 = w * w - x * x + y * y - z * z
+        r12 = 2.0 * (y * z) - 2.0 * (w * x)
+        r20 = 2.0 * (x * z) - 2.0 * (w * y)
+        r21 = 2.0 * (y * z) + 2.0 * (w * x)
+        r22 = w * w - x * x - y * y + z * z
+        va0, va1, va2 = vel[i, 0], vel[i, 1], vel[i, 2]
+        if use_wind:
+            va0 -= wind[i, 0]
+            va1 -= wind[i, 1]
+            va2 -= wind[i, 2]
+        # body-frame drag and thrust per unit mass (R^T v_air), back to the world frame
+        fb0 = (va0 * r00 + va1 * r10 + va2 * r20) * neg_drag_per_mass[0]
+        fb1 = (va0 * r01 + va1 * r11 + va2 * r21) * neg_drag_per_mass[1]
+        fb2 = (va0 * r02 + va1 * r12 + va2 * r22) * neg_drag_per_mass[2] + thrust * inv_mass
+        a0 = r00 * fb0 + r01 * fb1 + r02 * fb2
+        a1 = r10 * fb0 + r11 * fb1 + r12 * fb2
+        a2 = r20 * fb0 + r21 * fb1 + r22 * fb2 - gravity
+        w0, w1, w2 = omega[i, 0], omega[i, 1], omega[i, 2]
+        b0 = tau0 * inv_inertia[0] + (w1 * w2) * gyro[0] - ang_drag_per_inertia[0] * w0
+        b1 = tau1 * inv_inertia[1] + (w2 * w0) * gyro[1] - ang_drag_per_inertia[1] * w1
+        b2 = tau2 * inv_inertia[2] + (w0 * w1) * gyro[2] - ang_drag_per_inertia[2] * w2
+        v0 = vel[i, 0] + a0 * h
+        v1 = vel[i, 1] + a1 * h
+        v2 = vel[i, 2] + a2 * h
+        p2 = pos[i, 2] + v2 * h
+        pos_o[i, 0] = pos[i, 0] + v0 * h
+        pos_o[i, 1] = pos[i, 1] + v1 * h
+        pos_o[i, 2] = p2
+        vel_o[i, 0], vel_o[i, 1], vel_o[i, 2] = v0, v1, v2
+        o0, o1, o2 = w0 + b0 * h, w1 + b1 * h, w2 + b2 * h
+        omega_o[i, 0], omega_o[i, 1], omega_o[i, 2] = o0, o1, o2
+        acc_o[i, 0], acc_o[i, 1], acc_o[i, 2] = a0, a1, a2
+        # q <- q ⊗ exp(Omega h / 2), renormalised
+        rate = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+        half = (0.5 * h) * rate
+        scale = math.sin(half) / max(rate, 1e-300)
+        dw, dx, dy, dz = math.cos(half), o0 * scale, o1 * scale, o2 * scale
+        qw = w * dw - x * dx - y * dy - z * dz
+        qx = w * dx + x * dw + y * dz - z * dy
+        qy = w * dy - x * dz + y * dw + z * dx
+        qz = w * dz + x * dy - y * dx + z * dw
+        norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        quat_o[i, 0], quat_o[i, 1] = qw / norm, qx / norm
+        quat_o[i, 2], quat_o[i, 3] = qy / norm, qz / norm
+        if on_ground[i] or p2 <= ground_z:
+            ground = True
+    return rotor_o, pos_o, vel_o, quat_o, omega_o, acc_o, ground
+
+
+def _inner_loop(
+    quat: np.ndarray, omega: np.ndarray, force_sp: np.ndarray, q_pos_sp: np.ndarray,
+    pos_mode: np.ndarray, att_mode: np.ndarray, rate_mode: np.ndarray,
+    target_quat: np.ndarray, target_rate: np.ndarray, target_thrust: np.ndarray,
+    hover_thrust_norm: float, thrust_max_n: float, thrust_min_n: float,
+    yaw_rate_ff: np.ndarray, yaw_ff_active: bool, att_gain: np.ndarray,
+    rate_max: np.ndarray, rate_p: np.ndarray, rate_i_dt: np.ndarray, rate_int_max: np.ndarray,
+    rate_int: np.ndarray, limited: np.ndarray, any_limited: bool, inertia: np.ndarray,
+    gyro: np.ndarray, mix_torque: np.ndarray, rotor_max_n: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """`FlightController.compute` after the position loop, per vehicle: collective thrust on
+    the current body z (or the attitude target's), attitude P on the quaternion error (+ yaw
+    rate feed-forward, or body-rate targets), rate limits, body-rate PI with the mixer's
+    anti-windup, torque I alpha + Omega x I Omega, and the plain inverse mix. Returns
+    (thrust (N,), q_sp (N,4), rate_sp (N,3), rate_int (N,3), torque (N,3), rotor (N,4),
+    fits): ``fits`` False if a rotor falls outside [0, rotor_max_n] (then `XMixer.mix`
+    decides). ``gyro``: (Iz-Iy, Ix-Iz, Iy-Ix); ``mix_torque``: the (3,4) torque columns of
+    the inverse allocation."""
+    n = quat.shape[0]
+    rotor_o = np.empty((n, 4))
+    fits = True
+    thrust_o = np.empty(n)
+    q_sp_o = np.empty((n, 4))
+    rate_o = np.empty((n, 3))
+    int_o = np.empty((n, 3))
+    torque_o = np.empty((n, 3))
+    for i in range(n):
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        # body z in the world (column 2 of R) and world z in the body (row 2 of R)
+        r02 = 2.0 * (x * z) + 2.0 * (w * y)
+        r12 = 2.0 * (y * z) - 2.0 * (w * x)
+        r22 = w * w - x * x - y * y + z * z
+        if pos_mode[i]:
+            thrust = force_sp[i, 0] * r02 + force_sp[i, 1] * r12 + force_sp[i, 2] * r22
+        else:
+            tn = target_thrust[i]
+            if math.isnan(tn):
+                tn = hover_thrust_norm
+            thrust = min(max(tn, 0.0), 1.0) * thrust_max_n
+        thrust_o[i] = min(max(thrust, thrust_min_n), thrust_max_n)
+        sw, sx, sy, sz = q_pos_sp[i, 0], q_pos_sp[i, 1], q_pos_sp[i, 2], q_pos_sp[i, 3]
+        if att_mode[i]:
+            tw, tx, ty, tz = target_quat[i, 0], target_quat[i, 1], target_quat[i, 2], \
+                target_quat[i, 3]
+            norm = math.sqrt(tw * tw + tx * tx + ty * ty + tz * tz)
+            sw, sx, sy, sz = tw / norm, tx / norm, ty / norm, tz / norm
+        q_sp_o[i, 0], q_sp_o[i, 1], q_sp_o[i, 2], q_sp_o[i, 3] = sw, sx, sy, sz
+        # conj(q) ⊗ q_sp; 2 sign(e_w) e_vec is the shorter way round
+        ew = w * sw + x * sx + y * sy + z * sz
+        ex = w * sx - x * sw - y * sz + z * sy
+        ey = w * sy + x * sz - y * sw - z * sx
+        ez = w * sz - x * sy + y * sx - z * sw
+        rs0 = math.copysign(att_gain[0], ew) * ex
+        rs1 = math.copysign(att_gain[1], ew) * ey
+        rs2 = math.copysign(att_gain[2], ew) * ez
+        if yaw_ff_active:
+            r20 = 2.0 * (x * z) - 2.0 * (w * y)
+            r21 = 2.0 * (y * z) + 2.0 * (w * x)
+            ff = yaw_rate_ff[i]
+            rs0 += r20 * ff
+            rs1 += r21 * ff
+            rs2 += r22 * ff
+        if rate_mode[i]:
+            if att_mode[i]:
+                rs0 += target_rate[i, 0]
+                rs1 += target_rate[i, 1]
+                rs2 += target_rate[i, 2]
+            else:
+                rs0, rs1, rs2 = target_rate[i, 0], target_rate[i, 1], target_rate[i, 2]
+        rs = (min(max(rs0, -rate_max[0]), rate_max[0]),
+              min(max(rs1, -rate_max[1]), rate_max[1]),
+              min(max(rs2, -rate_max[2]), rate_max[2]))
+        om = (omega[i, 0], omega[i, 1], omega[i, 2])
+        for k in range(3):
+            err = rs[k] - om[k]
+            ri = min(max(rate_int[i, k] + rate_i_dt[k] * err, -rate_int_max[k]),
+                     rate_int_max[k])
+            if any_limited and limited[i, k]:
+                ri = rate_int[i, k]  # the mixer could not deliver this axis: freeze it
+            int_o[i, k] = ri
+            rate_o[i, k] = rs[k]
+            torque_o[i, k] = (rate_p[k] * err + ri) * inertia[k]
+        tq0 = torque_o[i, 0] + (om[1] * om[2]) * gyro[0]
+        tq1 = torque_o[i, 1] + (om[2] * om[0]) * gyro[1]
+        tq2 = torque_o[i, 2] + (om[0] * om[1]) * gyro[2]
+        torque_o[i, 0], torque_o[i, 1], torque_o[i, 2] = tq0, tq1, tq2
+        quarter = thrust_o[i] * 0.25
+        for k in range(4):
+            u = tq0 * mix_torque[0, k] + tq1 * mix_torque[1, k] + tq2 * mix_torque[2, k] \
+                + quarter
+            rotor_o[i, k] = u
+            if not 0.0 <= u <= rotor_max_n:
+                fits = False
+    return thrust_o, q_sp_o, rate_o, int_o, torque_o, rotor_o, fits
+
+
+rigid_substep = _compiled(_rigid_substep)
+inner_loop = _compiled(_inner_loop)
