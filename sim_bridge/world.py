@@ -382,6 +382,7 @@ class SimBridge:
         self.slow_warning: str | None = None
         self.grants = LockstepGrants(config.count) if config.lockstep else None
         self._granted = asyncio.Event()
+        self._warming: asyncio.Future[None] | None = None
 
     # -- lifecycle -------------------------------------------------------------------------
 
@@ -417,6 +418,14 @@ class SimBridge:
             raise
         for endpoint in self.endpoints:
             endpoint.start()
+        if self._world_factory is build_world:
+            # numba's import and the flight kernels' load (~0.5-1 s) in the executor, while
+            # the caller prints its ready lines and the ground station starts
+            from sim_bridge.flight import kernels
+
+            if kernels.AVAILABLE:
+                self._warming = asyncio.get_running_loop().run_in_executor(
+                    None, kernels.warm_up)
         self.clock.start()
         run = self._run_lockstep() if self.grants is not None else self._run()
         self._task = asyncio.create_task(run, name="sim-bridge world")
@@ -473,10 +482,18 @@ class SimBridge:
         assert self.world is not None
         await asyncio.sleep(clock.wall_until_s(clock.now_s + self.world.dt_s))
 
+    async def _warmed(self) -> None:
+        """Wait for the flight kernels (`start`) before the first step."""
+        if self._warming is not None:
+            warming, self._warming = self._warming, None
+            await warming
+            self.clock.start()  # the wait is no lag: sim time 0 is now
+
     async def _run(self) -> None:
         def always(now_s: float, dt_s: float) -> bool:
             return True
 
+        await self._warmed()
         while True:
             self._step_batch(always)
             await self._pace()
@@ -488,6 +505,8 @@ class SimBridge:
         assert self.world is not None and grants is not None
         dt_s = self.world.dt_s
         while True:
+            if self._warming is not None and grants.may_step(clock.now_s, dt_s):
+                await self._warmed()  # statuses went out meanwhile: the ground station starts
             self._step_batch(grants.may_step)
             if grants.may_step(clock.now_s, dt_s):  # paced by --speed, or out of budget
                 self._flush()
@@ -499,7 +518,8 @@ class SimBridge:
                 self._flush()
             self._granted.clear()
             try:
-                await asyncio.wait_for(self._granted.wait(), STATUS_REPEAT_WALL_S)
+                async with asyncio.timeout(STATUS_REPEAT_WALL_S):  # no task, unlike wait_for
+                    await self._granted.wait()
             except TimeoutError:
                 self._send_status()  # a lost grant, or a ground station not yet listening
             clock.check_lag()  # time spent waiting for the ground station is no credit
@@ -508,9 +528,12 @@ class SimBridge:
         """Lockstep: grants to the world's gate, everything else to the world."""
         assert self.world is not None and self.grants is not None
         rest = []
+        grants = self.grants
         for frame in frames:
             if frame.msg_id == SIM_LOCKSTEP_GRANT and frame.msg is not None:
-                if self.grants.receive(instance, frame.msg):
+                # wake the world once the smallest grant lets it step (not at every vehicle's)
+                if grants.receive(instance, frame.msg) and grants.may_step(
+                        self.clock.now_s, self.world.dt_s):
                     self._granted.set()
             else:
                 rest.append(frame)

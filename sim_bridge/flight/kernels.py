@@ -8,33 +8,36 @@ step for 3. These kernels do the same arithmetic per vehicle in scalars, compile
 ``rigid_body`` and ``control`` stay the reference (RK4, wind, and no numba installed);
 ``tests/sim_bridge/flight/test_flight_kernels.py`` checks that both agree to rounding.
 
-``AVAILABLE`` is False without numba; then nothing here may be called.
+``AVAILABLE`` is False without numba; then nothing here may be called. numba is imported
+and the kernels compiled (first run) or loaded from the cache on their first call, or by
+``warm_up`` beforehand (the simulator does it in a worker while the ground station starts,
+`sim_bridge.world.SimBridge.start`).
 """
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 import tempfile
+import threading
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-try:
-    from numba import njit
-    from numba.core import config as _numba_config
-except ImportError:  # numba is a dependency; a bare install still runs on numpy
-    AVAILABLE = False
-else:
-    AVAILABLE = True
+#: numba is a dependency; a bare install still runs on the numpy forms
+AVAILABLE = importlib.util.find_spec("numba") is not None
+_lock = threading.Lock()
+_loaded: dict[str, Any] = {}
 
 
 def _compiled(fn: Callable[..., Any]) -> Any:
     """fn compiled by numba with an on-disk cache (next to this module if writable, else
     numba's user-wide cache, else a per-user directory under the temp dir, else none)."""
-    if not AVAILABLE:
-        return fn
+    from numba import njit
+    from numba.core import config as _numba_config
+
     try:
         return njit(cache=True, nogil=True, error_model="numpy")(fn)
     except RuntimeError:  # "cannot cache function ...: no locator available"
@@ -238,5 +241,38 @@ def _inner_loop(
     return thrust_o, q_sp_o, rate_o, int_o, torque_o, rotor_o, fits
 
 
-rigid_substep = _compiled(_rigid_substep)
-inner_loop = _compiled(_inner_loop)
+def warm_up() -> None:
+    """Import numba and compile or load both kernels now, with a tiny fleet (thread-safe:
+    a second caller waits for the first)."""
+    with _lock:
+        if _loaded:
+            return
+        rigid, inner = _compiled(_rigid_substep), _compiled(_inner_loop)
+        # one call each, with the argument types the flight code passes, loads the machine code
+        z3, z4, one = np.zeros((1, 3)), np.zeros((1, 4)), np.ones(1, dtype=bool)
+        quat = np.array([[1.0, 0.0, 0.0, 0.0]])
+        rigid(z4, z4, one, 1.0, 0.5, np.eye(4), z3, z3, quat, z3, z3, False, one, np.ones(3),
+              1.0, np.zeros(3), np.ones(3), np.zeros(3), 0.004, 9.8, 0.0)
+        inner(quat, z3, z3, quat, one, ~one, ~one, z4, z3, np.zeros(1), 0.5, 10.0, 1.0,
+              np.zeros(1), False, np.ones(3), np.ones(3), np.ones(3), np.ones(3), np.ones(3),
+              z3, np.zeros((1, 3), dtype=bool), False, np.ones(3), np.zeros(3), np.ones((3, 4)),
+              5.0)
+        _loaded["rigid"], _loaded["inner"] = rigid, inner
+
+
+def rigid_substep(*args: Any) -> Any:
+    """`_rigid_substep`, compiled (loaded on the first call)."""
+    kernel = _loaded.get("rigid")
+    if kernel is None:
+        warm_up()
+        kernel = _loaded["rigid"]
+    return kernel(*args)
+
+
+def inner_loop(*args: Any) -> Any:
+    """`_inner_loop`, compiled (loaded on the first call)."""
+    kernel = _loaded.get("inner")
+    if kernel is None:
+        warm_up()
+        kernel = _loaded["inner"]
+    return kernel(*args)
