@@ -178,7 +178,8 @@ class FlyApp:
                 self.flush()  # a grant for a vehicle heard late
                 self._progress.clear()
                 try:
-                    await asyncio.wait_for(self._progress.wait(), REGRANT_WALL_S)
+                    async with asyncio.timeout(REGRANT_WALL_S):  # no task, unlike wait_for
+                        await self._progress.wait()
                     continue
                 except TimeoutError:
                     pass
@@ -384,9 +385,16 @@ def run_fly(args: argparse.Namespace) -> int:
     except MissionError as exc:
         return fail(str(exc), EXIT_BAD_INPUT)
     quiet = bool(getattr(args, "quiet", False))
-    prepare_kernels(Console(quiet=quiet))  # before the control loop, which must never wait
     try:
         plan = plan_fly(args, mission)
+    except (ValueError, OSError, NotImplementedError, TransportError) as exc:
+        return fail(str(exc), EXIT_BAD_INPUT)
+    # the partition kernels load before the control loop, which must never wait; with a
+    # lockstep simulator, while it starts (no simulated time passes before the first tick)
+    warm_beside_sim = plan.simulator is not None and plan.lockstep
+    if not warm_beside_sim:
+        prepare_kernels(Console(quiet=quiet))
+    try:
         plan.out.mkdir(parents=True, exist_ok=True)
         config = PhaseConfig(connect_timeout_s=float(
             getattr(args, "connect_timeout_s", None) or PhaseConfig.connect_timeout_s))
@@ -451,10 +459,16 @@ def run_fly(args: argparse.Namespace) -> int:
             await app.open()  # bind before the vehicles start talking
             sim = BuiltinSimulator(plan.simulator, plan.out) if plan.simulator else None
             sim_exit: asyncio.Future[int] | None = None
+            warm = (asyncio.get_running_loop().run_in_executor(
+                None, prepare_kernels, Console(quiet=quiet)) if warm_beside_sim else None)
             try:
                 if sim is not None:
                     try:
                         started = await start_simulator(sim)
+                        if warm is not None:
+                            await warm
+                            gc.collect()  # what the kernels loaded lives for the run too
+                            gc.freeze()
                     except BaseException:
                         await app.close()
                         raise
