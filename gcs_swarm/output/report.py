@@ -79,8 +79,10 @@ def write_outputs(
 
     Tasks with a ground field also get the coverage report (coverage_map.png, the paper's
     figures 20-25 and report.html); ``tlog_path`` (a `fly` run's flight.tlog) adds attitude
-    and thrust to it.
+    and thrust to it. The figures are drawn on both cores (`gcs_swarm.output.render`).
     """
+    from gcs_swarm.output.render import render
+
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [write_summary(out_dir, summary), write_trajectory(out_dir, track)]
     sweep = motion if isinstance(motion, SweepMotion) else None
@@ -88,33 +90,64 @@ def write_outputs(
     regions = [] if sweep is not None else [motion.region_at(0.0)]
     if sweep is None and motion.end_s != 0.0:
         regions.append(motion.region_at(t_end))
-    files.append(plots.plot_trajectories_3d(out_dir / "trajectories_3d.png", track, regions,
-                                            f"{mission.name}: trajectories", sweep))
+    name = mission.name
     bound = None
     if mission.control.law != "linear":
         bound = bounded_law_max_speed(mission.control.gain_diag)
-    files.append(plots.plot_control_norms(out_dir / "control_norms.png", track,
-                                          f"{mission.name}: control input norms", bound))
+    jobs: list[tuple[Path, Any]] = [
+        (out_dir / "trajectories_3d.png",
+         lambda: plots.plot_trajectories_3d(out_dir / "trajectories_3d.png", track, regions,
+                                            f"{name}: trajectories", sweep)),
+        (out_dir / "control_norms.png",
+         lambda: plots.plot_control_norms(out_dir / "control_norms.png", track,
+                                          f"{name}: control input norms", bound)),
+    ]
     if cost is not None:
-        files.append(plots.plot_cost(out_dir / "cost.png", cost[0], cost[1],
-                                     f"{mission.name}: locational cost H (eq. 8)"))
+        t_cost, h_cost = cost
+        jobs.append((out_dir / "cost.png",
+                     lambda: plots.plot_cost(out_dir / "cost.png", t_cost, h_cost,
+                                             f"{name}: locational cost H (eq. 8)")))
     if cell_snapshots:
-        files.append(plots.plot_cells(out_dir / "voronoi_cells.png", cell_snapshots))
-    files.extend(write_field_report(out_dir, mission, track, summary, tlog_path))
+        snaps = cell_snapshots
+        jobs.append((out_dir / "voronoi_cells.png",
+                     lambda: plots.plot_cells(out_dir / "voronoi_cells.png", snaps)))
+    report = field_report_figures(out_dir, mission, track, summary, tlog_path)
+    figures = report[0] if report is not None else []
+    files.extend(render([*jobs, *((png, draw) for _, png, draw in figures)]))
+    if report is not None:
+        from gcs_swarm.output.report_html import write_page
+
+        files.append(write_page(out_dir, summary, *report))
     return files
 
 
-def write_field_report(out_dir: Path, mission: Mission, track: Track, summary: dict[str, Any],
-                       tlog_path: Path | None = None) -> list[Path]:
-    """The coverage report of a field task (no files for other tasks or an empty track)."""
-    from gcs_swarm.output.report_html import write_report  # pymavlink + figures: on use
+def field_report_figures(out_dir: Path, mission: Mission, track: Track,
+                         summary: dict[str, Any], tlog_path: Path | None = None,
+                         ) -> tuple[list[Any], list[str]] | None:
+    """The coverage report's figures (not drawn) and notes of a field task (None for other
+    tasks or an empty track)."""
+    from gcs_swarm.output.report_html import report_figures  # pymavlink + figures: on use
     from gcs_swarm.output.tlog_reader import read_flight_attitude
 
     spec = field_footprint(mission)
     cmap = coverage_map_for(mission, track)
     if spec is None or cmap is None or len(track.t_s) == 0:
-        return []
+        return None
     flight = None
     if tlog_path is not None and Path(tlog_path).is_file():
         flight = read_flight_attitude(tlog_path)
-    return write_report(out_dir, summary, track, cmap, spec[0], spec[1], flight)
+    return report_figures(out_dir, summary, track, cmap, spec[0], spec[1], flight)
+
+
+def write_field_report(out_dir: Path, mission: Mission, track: Track, summary: dict[str, Any],
+                       tlog_path: Path | None = None) -> list[Path]:
+    """The coverage report of a field task (no files for other tasks or an empty track)."""
+    from gcs_swarm.output.render import render
+    from gcs_swarm.output.report_html import write_page
+
+    report = field_report_figures(out_dir, mission, track, summary, tlog_path)
+    if report is None:
+        return []
+    figures, notes = report
+    pngs = render([(png, draw) for _, png, draw in figures])
+    return [*pngs, write_page(out_dir, summary, figures, notes)]

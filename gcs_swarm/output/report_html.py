@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import base64
 import html
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from gcs_swarm.output.coverage_map import CoverageMap
 from gcs_swarm.output.metrics import Track
+from gcs_swarm.output.render import render
 from gcs_swarm.output.tlog_reader import FlightAttitude
 
 FloatArray = NDArray[np.float64]
@@ -222,45 +223,73 @@ figure {{ margin: 1.5em 0; }} img {{ max-width: 100%; }}
 """
 
 
-def write_report(out_dir: Path, summary: dict[str, Any], track: Track, cmap: CoverageMap,
-                 field_m: FloatArray, exclusions_m: Sequence[FloatArray],
-                 flight: FlightAttitude | None) -> list[Path]:
-    """Write the figures and report.html into out_dir; returns the files written.
+#: (caption, png path, draw): a figure of the report, drawn and saved by draw()
+Figure = tuple[str, Path, Callable[[], Path]]
+
+
+def report_figures(out_dir: Path, summary: dict[str, Any], track: Track, cmap: CoverageMap,
+                   field_m: FloatArray, exclusions_m: Sequence[FloatArray],
+                   flight: FlightAttitude | None) -> tuple[list[Figure], list[str]]:
+    """The report's figures (not drawn yet) and its notes.
 
     ``flight`` None (a kinematic `simulate` run, no tlog): attitude and thrust are omitted and
     the report says so; likewise thrust alone when the flight used velocity setpoints.
     """
     name = str(summary.get("mission", "run"))
     field = np.asarray(field_m, dtype=float)
+
+    def fig(caption: str, png: str, draw: Callable[[Path], Path]) -> Figure:
+        path = out_dir / png
+        return caption, path, lambda: draw(path)
+
     figures = [
-        ("Ground coverage map: cells coloured by the number of vehicles whose footprint saw "
-         "them; gaps in red, exclusion zones hatched",
-         plot_coverage_map(out_dir / "coverage_map.png", cmap, field, exclusions_m,
-                           f"{name}: ground coverage")),
-        ("Positions vs time (figure 20)",
-         plot_positions(out_dir / "positions.png", track, f"{name}: positions")),
-        ("3D paths over the field (figures 21-22)",
-         plot_paths_3d(out_dir / "paths_3d.png", track, field, f"{name}: 3D paths")),
-        ("Top view of the paths over the field (figure 23)",
-         plot_paths_2d(out_dir / "paths_2d.png", track, field, exclusions_m,
-                       f"{name}: paths, top view")),
-        ("Speed norms vs time",
-         plot_speeds(out_dir / "speeds.png", track, f"{name}: speed norms")),
+        fig("Ground coverage map: cells coloured by the number of vehicles whose footprint saw "
+            "them; gaps in red, exclusion zones hatched", "coverage_map.png",
+            lambda p: plot_coverage_map(p, cmap, field, exclusions_m,
+                                        f"{name}: ground coverage")),
+        fig("Positions vs time (figure 20)", "positions.png",
+            lambda p: plot_positions(p, track, f"{name}: positions")),
+        fig("3D paths over the field (figures 21-22)", "paths_3d.png",
+            lambda p: plot_paths_3d(p, track, field, f"{name}: 3D paths")),
+        fig("Top view of the paths over the field (figure 23)", "paths_2d.png",
+            lambda p: plot_paths_2d(p, track, field, exclusions_m, f"{name}: paths, top view")),
+        fig("Speed norms vs time", "speeds.png",
+            lambda p: plot_speeds(p, track, f"{name}: speed norms")),
     ]
     notes = []
     if flight is None or not flight.attitude:
         notes.append("No attitude or thrust figures: no flight.tlog with ATTITUDE messages was "
                      "given (a kinematic `simulate` run models positions only).")
     else:
-        figures.append(("Roll, pitch, yaw vs time (figure 24), from flight.tlog ATTITUDE",
-                        plot_attitude(out_dir / "attitude.png", flight,
-                                      f"{name}: attitude")))
+        attitude = flight
+        figures.append(fig("Roll, pitch, yaw vs time (figure 24), from flight.tlog ATTITUDE",
+                           "attitude.png",
+                           lambda p: plot_attitude(p, attitude, f"{name}: attitude")))
         if flight.thrust:
-            figures.append(("Normalised thrust vs time (figure 25), from flight.tlog",
-                            plot_thrust(out_dir / "thrust.png", flight, f"{name}: thrust")))
+            figures.append(fig("Normalised thrust vs time (figure 25), from flight.tlog",
+                               "thrust.png",
+                               lambda p: plot_thrust(p, attitude, f"{name}: thrust")))
         else:
             notes.append("No thrust figure: flight.tlog has no ATTITUDE_TARGET or "
                          "SET_ATTITUDE_TARGET (the flight used position/velocity setpoints).")
+    return figures, notes
+
+
+def write_page(out_dir: Path, summary: dict[str, Any], figures: Sequence[Figure],
+               notes: Sequence[str]) -> Path:
+    """report.html from figures already drawn."""
     page = out_dir / "report.html"
-    page.write_text(render_html(summary, figures, notes), encoding="utf-8")
-    return [png for _, png in figures] + [page]
+    page.write_text(render_html(summary, [(c, png) for c, png, _ in figures], notes),
+                    encoding="utf-8")
+    return page
+
+
+def write_report(out_dir: Path, summary: dict[str, Any], track: Track, cmap: CoverageMap,
+                 field_m: FloatArray, exclusions_m: Sequence[FloatArray],
+                 flight: FlightAttitude | None) -> list[Path]:
+    """Write the figures (`report_figures`, on both cores: `render`) and report.html into
+    out_dir; returns the files written."""
+    figures, notes = report_figures(out_dir, summary, track, cmap, field_m, exclusions_m,
+                                    flight)
+    pngs = render([(png, draw) for _, png, draw in figures])
+    return [*pngs, write_page(out_dir, summary, figures, notes)]

@@ -1,0 +1,52 @@
+"""Draw a run's figures on both cores: half of them in a forked child process.
+
+Each figure is a job: the PNG path it writes and a function that draws and saves it. On Linux
+the jobs are split between this process and one ``os.fork`` child (which inherits every array
+and the loaded matplotlib, so nothing is pickled, and exits without running any cleanup of
+ours); elsewhere, or for a single job, they run here in order. A child that fails or dies is
+never a lost figure: its jobs run again here, so an error raises here as it would without the
+child (`gcs_swarm.fly.write_outputs_safely` then keeps the summary and trajectory).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+Job = tuple[Path, Callable[[], object]]
+
+
+def _forkable() -> bool:
+    return sys.platform.startswith("linux") and hasattr(os, "fork")
+
+
+def render(jobs: Sequence[Job]) -> list[Path]:
+    """Run every job (in a child process and here when it helps); returns their paths in
+    order once every one is written."""
+    if len(jobs) < 2 or not _forkable():
+        for _, draw in jobs:
+            draw()
+        return [path for path, _ in jobs]
+    mine, theirs = list(jobs[0::2]), list(jobs[1::2])
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pid = os.fork()
+    if pid == 0:  # the child: draw its half, report by exit status only
+        status = 1
+        try:
+            for _, draw in theirs:
+                draw()
+            status = 0
+        finally:
+            os._exit(status)
+    try:
+        for _, draw in mine:
+            draw()
+    finally:
+        _, status = os.waitpid(pid, 0)
+    if status != 0:  # the child failed: its figures are drawn here (an error raises here)
+        for _, draw in theirs:
+            draw()
+    return [path for path, _ in jobs]
