@@ -22,9 +22,9 @@ Attitude targets (``attitude_quat_wxyz`` + ``thrust_norm``) enter at step 4, bod
 (``body_rate_rad_s`` + ``thrust_norm``) at step 5; thrust_norm 0..1 maps linearly onto
 0..4 rotor_thrust_max_n. ``motors_on`` False gives zero thrust and resets the integrators.
 
-With numba (a dependency), steps 4-5 and the thrust of every call run as one compiled kernel
-(`sim_bridge.flight.kernels.inner_loop`, the same arithmetic per vehicle); the numpy form
-below is the reference.
+With numba (a dependency), steps 1-3 and steps 4-5 with the plain mix run as compiled kernels
+(`sim_bridge.flight.kernels.position_loop` and ``inner_loop``, the same arithmetic per
+vehicle); the numpy form below is the reference.
 """
 
 from __future__ import annotations
@@ -182,6 +182,9 @@ class FlightController:
         self._gyro3 = np.array([iz - iy, ix - iz, iy - ix])
         self._no_mode = np.zeros(n, dtype=bool)
         self._no_limit = np.zeros((n, 3), dtype=bool)
+        self._no_extra = np.zeros((n, 3))
+        self._limits_key: ControlLimits | None = None
+        self._limits_vec = np.zeros(7)
         #: steps 4-5 as the compiled `kernels.inner_loop` instead of the numpy form
         self.compiled = kernels.AVAILABLE
         self._att_gain_pos = 2.0 * self.gains.att_p
@@ -270,8 +273,7 @@ class FlightController:
         position_due = self._pos_due or self._calls >= self.position_every
         if self.compiled:
             if position_due:
-                rot = rotmat_flat(quat)  # (N,9) row-major
-                self._position_loop(state, target, rot, pos_mode, extra_acc_enu_m_s2)
+                self._position_compiled(state, target, pos_mode, extra_acc_enu_m_s2)
             if any_att or any_rate:
                 thrust, q_sp, rate_sp, torque, rotor = self._inner_compiled(
                     state, target, dt_s, pos_mode, att_mode, rate_mode)
@@ -339,6 +341,35 @@ class FlightController:
             mixer.limited if any_limited else self._no_limit, any_limited, self._inertia,
             self._gyro3, mixer.torque_columns, mixer.rotor_max_n)
         return thrust, q_sp, rate_sp, torque, rotor if fits else None
+
+    def _position_compiled(
+        self, state: FleetState, target: ControlTarget, pos_mode: BoolArray,
+        extra_acc_enu_m_s2: FloatArray | None,
+    ) -> None:
+        """`_position_loop` as the compiled `kernels.position_loop`."""
+        dt_s = self._since_pos_s
+        self._since_pos_s = 0.0
+        self._calls = 0
+        self._pos_due = False
+        g, lim, smc = self.gains, self.limits, self.smc
+        if self._limits_key is not lim:
+            self._limits_vec = np.array([
+                lim.vel_max_xy_m_s, lim.vel_max_up_m_s, lim.vel_max_down_m_s,
+                lim.acc_max_xy_m_s2, lim.acc_max_up_m_s2, lim.acc_max_down_m_s2,
+                math.tan(lim.tilt_max_rad)])
+            self._limits_key = lim
+        alpha = dt_s / (dt_s + 1.0 / (2.0 * math.pi * g.accel_filter_hz))
+        extra = extra_acc_enu_m_s2
+        (self.acc_sp_enu_m_s2, self._force_sp_n, self._q_pos_sp, self._yaw_sp,
+         self._yaw_rate_ff, self._vel_int, self._acc_est, self._vel_prev,
+         self._yaw_ff_active) = kernels.position_loop(
+            state.pos_enu_m, state.vel_enu_m_s, state.quat_wxyz, target.pos_enu_m,
+            target.vel_enu_m_s, target.acc_enu_m_s2, target.yaw_enu_rad, target.yaw_rate_rad_s,
+            pos_mode, target.use_sliding_mode, self._no_extra if extra is None else extra,
+            extra is not None, self._vel_int, self._acc_est, self._vel_prev, self._yaw_sp,
+            dt_s, alpha, g.pos_p, g.vel_p, g.vel_i, g.vel_d, g.vel_int_max_m_s2,
+            g.vel_i_err_scale_m_s, self._limits_vec, smc.l1, smc.l2, smc.mu1, smc.mu2,
+            self.params.mass_kg, GRAVITY_M_S2)
 
     def _mix(
         self, thrust: FloatArray, torque: FloatArray, q_sp: FloatArray, rate_sp: FloatArray,

@@ -241,6 +241,127 @@ def _inner_loop(
     return thrust_o, q_sp_o, rate_o, int_o, torque_o, rotor_o, fits
 
 
+def _position_loop(
+    pos: np.ndarray, vel: np.ndarray, quat: np.ndarray, t_pos: np.ndarray, t_vel: np.ndarray,
+    t_acc: np.ndarray, t_yaw: np.ndarray, t_yaw_rate: np.ndarray, pos_mode: np.ndarray,
+    use_smc: np.ndarray, extra_acc: np.ndarray, use_extra: bool, vel_int: np.ndarray,
+    acc_est: np.ndarray, vel_prev: np.ndarray, yaw_sp: np.ndarray, dt: float,
+    accel_alpha: float, pos_p: np.ndarray, vel_p: np.ndarray, vel_i: np.ndarray,
+    vel_d: np.ndarray, vel_int_max: np.ndarray, vel_i_err_scale: float, limits: np.ndarray,
+    l1: np.ndarray, l2: np.ndarray, mu1: float, mu2: float, mass: float, gravity: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+           np.ndarray, np.ndarray, bool]:
+    """`FlightController._position_loop` per vehicle (steps 1-3 over ``dt`` s): the
+    acceleration estimate, position P, velocity PID with tracking anti-windup (or the
+    sliding-mode law), limits, force with its tilt limited, the yaw setpoint and the attitude
+    of the force. ``limits``: (vel_max_xy, vel_max_up, vel_max_down, acc_max_xy, acc_max_up,
+    acc_max_down, tan(tilt_max)). Returns new (acc_sp, force_sp_n, q_pos_sp, yaw_sp,
+    yaw_rate_ff, vel_int, acc_est, vel_prev, any yaw_rate_ff)."""
+    n = pos.shape[0]
+    acc_o = np.empty((n, 3))
+    force_o = np.empty((n, 3))
+    q_o = np.empty((n, 4))
+    yaw_o = np.empty(n)
+    rate_o = np.empty(n)
+    int_o = np.empty((n, 3))
+    est_o = np.empty((n, 3))
+    prev_o = np.empty((n, 3))
+    any_rate = False
+    vel_max_xy, vel_up, vel_down = limits[0], limits[1], limits[2]
+    acc_max_xy, acc_up, acc_down, tan_tilt = limits[3], limits[4], limits[5], limits[6]
+    for i in range(n):
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        yaw_now = math.atan2(2.0 * (x * y) + 2.0 * (w * z), w * w + x * x - y * y - z * z)
+        held_yaw = yaw_now if math.isnan(yaw_sp[i]) else yaw_sp[i]
+        fresh = math.isnan(vel_prev[i, 0])
+        e_p = np.empty(3)
+        e_v = np.empty(3)
+        a_ff = np.empty(3)
+        v_ff = np.empty(3)
+        v_sp = np.empty(3)
+        active = np.empty(3, dtype=np.bool_)
+        smc = np.empty(3, dtype=np.bool_)
+        for k in range(3):
+            raw = 0.0 if fresh else (vel[i, k] - vel_prev[i, k]) / dt
+            est_o[i, k] = acc_est[i, k] + accel_alpha * (raw - acc_est[i, k])
+            prev_o[i, k] = vel[i, k]
+            has_pos = not math.isnan(t_pos[i, k])
+            has_vel = not math.isnan(t_vel[i, k])
+            e_p[k] = pos[i, k] - t_pos[i, k] if has_pos else 0.0
+            v_ff[k] = t_vel[i, k] if has_vel else 0.0
+            a_ff[k] = t_acc[i, k] if not math.isnan(t_acc[i, k]) else 0.0
+            v_sp[k] = v_ff[k] - pos_p[k] * e_p[k]
+            active[k] = (has_pos or has_vel) and pos_mode[i]
+            smc[k] = has_pos and use_smc[i]
+        # horizontal parts scaled to a norm of at most the limit (`control._limit_xy_norm`)
+        scale = min(1.0, vel_max_xy / max(math.hypot(v_sp[0], v_sp[1]), 1e-12))
+        v_sp[0], v_sp[1] = v_sp[0] * scale, v_sp[1] * scale
+        v_sp[2] = min(max(v_sp[2], -vel_down), vel_up)
+        acc_unsat = np.empty(3)
+        for k in range(3):
+            e_v[k] = v_sp[k] - vel[i, k] if active[k] else 0.0
+            pid = vel_p[k] * e_v[k] + vel_int[i, k] - vel_d[k] * est_o[i, k]
+            cascade = (pid if active[k] else 0.0) + a_ff[k]
+            if smc[k]:
+                th = math.tanh(mu1 * e_p[k])
+                ev_smc = vel[i, k] - v_ff[k]
+                sigma = ev_smc + l1[k] * th
+                surface_rate = l1[k] * mu1 * (1.0 - th * th) * ev_smc
+                acc_unsat[k] = a_ff[k] - surface_rate - l2[k] * math.tanh(mu2 * sigma)
+            else:
+                acc_unsat[k] = cascade
+        scale = min(1.0, acc_max_xy / max(math.hypot(acc_unsat[0], acc_unsat[1]), 1e-12))
+        a0, a1 = acc_unsat[0] * scale, acc_unsat[1] * scale
+        a2 = min(max(acc_unsat[2], -acc_down), acc_up)
+        acc = (a0, a1, a2)
+        for k in range(3):
+            arw = 2.0 / max(vel_p[k], 1e-6)
+            err_lim = e_v[k] - arw * (acc_unsat[k] - acc[k])
+            ratio = e_v[k] / vel_i_err_scale
+            i_factor = min(max(1.0 - ratio * ratio, 0.0), 1.0)
+            new = vel_int[i, k] + (vel_i[k] * dt) * i_factor * err_lim
+            new = min(max(new, -vel_int_max[k]), vel_int_max[k])
+            int_o[i, k] = new if active[k] and not smc[k] else vel_int[i, k]
+        if use_extra:
+            a0 += extra_acc[i, 0]
+            a1 += extra_acc[i, 1]
+            a2 += extra_acc[i, 2]
+        acc_o[i, 0], acc_o[i, 1], acc_o[i, 2] = a0, a1, a2
+        # specific force with a positive vertical part and its tilt limited, times the mass
+        f2 = max(a2 + gravity, 0.1 * gravity)
+        scale = min(1.0, (f2 * tan_tilt) / max(math.hypot(a0, a1), 1e-12))
+        f0, f1 = a0 * scale, a1 * scale
+        f0, f1, f2 = f0 * mass, f1 * mass, f2 * mass
+        force_o[i, 0], force_o[i, 1], force_o[i, 2] = f0, f1, f2
+        # yaw: the target's, or the held one turned at the target rate (wrapped)
+        has_rate = not math.isnan(t_yaw_rate[i])
+        rate = t_yaw_rate[i] if has_rate else 0.0
+        held = t_yaw[i] if not math.isnan(t_yaw[i]) else held_yaw + rate * dt
+        held = (held + math.pi) % (2.0 * math.pi) - math.pi
+        yaw = held if pos_mode[i] else yaw_now
+        yaw_o[i] = yaw
+        rate_o[i] = rate if pos_mode[i] else 0.0
+        if rate_o[i] != 0.0:
+            any_rate = True
+        # eq. 47-51: body z along the force, heading yaw (z-y-x Euler angles)
+        inv = 1.0 / math.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+        zx, zy, zz = f0 * inv, f1 * inv, f2 * inv
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        zx_yawed = c * zx + s_ * zy
+        zy_yawed = -s_ * zx + c * zy
+        roll = math.asin(min(max(-zy_yawed, -1.0), 1.0))
+        pitch = math.atan2(zx_yawed, zz)
+        cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+        cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+        cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+        crcp, srsp, srcp, crsp = cr * cp, sr * sp, sr * cp, cr * sp
+        q_o[i, 0] = crcp * cy + srsp * sy
+        q_o[i, 1] = srcp * cy - crsp * sy
+        q_o[i, 2] = crsp * cy + srcp * sy
+        q_o[i, 3] = crcp * sy - srsp * cy
+    return acc_o, force_o, q_o, yaw_o, rate_o, int_o, est_o, prev_o, any_rate
+
+
 def warm_up() -> None:
     """Import numba and compile or load both kernels now, with a tiny fleet (thread-safe:
     a second caller waits for the first)."""
@@ -257,7 +378,12 @@ def warm_up() -> None:
               np.zeros(1), False, np.ones(3), np.ones(3), np.ones(3), np.ones(3), np.ones(3),
               z3, np.zeros((1, 3), dtype=bool), False, np.ones(3), np.zeros(3), np.ones((3, 4)),
               5.0)
-        _loaded["rigid"], _loaded["inner"] = rigid, inner
+        position = _compiled(_position_loop)
+        b = np.zeros(1, dtype=bool)
+        position(z3, z3, quat, z3, z3, z3, np.zeros(1), np.zeros(1), one, b, z3, False, z3, z3,
+                 z3, np.zeros(1), 0.02, 0.1, np.ones(3), np.ones(3), np.ones(3), np.ones(3),
+                 np.ones(3), 1.0, np.ones(7), np.ones(3), np.ones(3), 2.0, 1.5, 2.0, 9.8)
+        _loaded["rigid"], _loaded["inner"], _loaded["position"] = rigid, inner, position
 
 
 def rigid_substep(*args: Any) -> Any:
@@ -275,4 +401,13 @@ def inner_loop(*args: Any) -> Any:
     if kernel is None:
         warm_up()
         kernel = _loaded["inner"]
+    return kernel(*args)
+
+
+def position_loop(*args: Any) -> Any:
+    """`_position_loop`, compiled (loaded on the first call)."""
+    kernel = _loaded.get("position")
+    if kernel is None:
+        warm_up()
+        kernel = _loaded["position"]
     return kernel(*args)

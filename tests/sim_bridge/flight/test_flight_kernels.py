@@ -3,7 +3,8 @@ reference forms of `RigidBodyFleet` and `FlightController` they replace.
 
 Each case runs the same closed loop twice, compiled and reference, from the same state and
 the same seeded wind, through every target level the controller has (position, velocity +
-feed-forward, acceleration-only axes, yaw rate, attitude + thrust, body rates, motors off),
+feed-forward, acceleration-only axes, the sliding-mode law, an extra acceleration, yaw
+rate, attitude + thrust, body rates, motors off),
 take-off from and touch-down on the ground, rotor saturation (the mixer's anti-windup) and a
 vehicle whose motors are disabled mid-flight. The kernels do the reference's arithmetic in
 the same order, so the trajectories agree to rounding: 1e-9 m over seconds of flight (an
@@ -27,6 +28,7 @@ DT_S = 1.0 / 250.0
 #: rounding only: the kernels do the same float operations, in the same order
 TOL_M = 1e-9
 
+EXTRA_ACC = np.array([[0.3, -0.2, 0.1], [0.0, 0.0, 0.0], [-0.5, 0.4, 0.0], [0.1, 0.1, -0.2]])
 SPAWN = np.array([[0.0, 0.0, 0.0], [4.0, 0.0, 2.0], [0.0, 4.0, 2.0], [4.0, 4.0, 2.0]])
 
 
@@ -87,7 +89,9 @@ def _fly(wind: bool, steps: int, kill_at: int | None = None) -> list[list[FloatA
             _phase_targets(k, target)
             if kill_at is not None and k == kill_at:
                 fleet.set_motors_enabled(np.array([True, False, True, True]))
-            cmd = ctrl.compute(fleet.state, target, DT_S)
+            # the coordinator's on-board repulsion term (eq. 45) during the velocity phase
+            extra = EXTRA_ACC if (k // 150) % 6 == 1 else None
+            cmd = ctrl.compute(fleet.state, target, DT_S, extra_acc_enu_m_s2=extra)
             fleet.step(cmd, DT_S)
             s = fleet.state
             logs[j].append(np.concatenate([
