@@ -154,6 +154,24 @@ def test_tlog_reader_extracts_attitude_and_thrust(tmp_path: Path) -> None:
     assert flight.thrust[3].thrust == pytest.approx(np.full(20, 0.6), abs=1e-6)
 
 
+def test_tlog_reader_reads_other_layouts_as_mavutil_does(tmp_path: Path) -> None:
+    """A tlog whose records are not one packet each (here: junk bytes between records, as a
+    damaged or foreign log may have) is read with pymavlink's reader: the same series."""
+    path = tmp_path / "flight.tlog"
+    write_tlog(path, 3)
+    raw = path.read_bytes()
+    damaged = tmp_path / "damaged.tlog"
+    damaged.write_bytes(raw[:4000] + b"\x00\x11\x22" + raw[4000:])
+    ours, theirs = read_flight_attitude(path), read_flight_attitude(damaged)
+    assert sorted(theirs.attitude) == sorted(ours.attitude) == [1, 2, 3]
+    for sys_id, series in ours.attitude.items():
+        other = theirs.attitude[sys_id]
+        assert len(other.t_s) >= len(series.t_s) - 1  # at most the record the junk hit
+        assert set(other.t_s) <= set(series.t_s)
+    assert {k: v.source for k, v in theirs.thrust.items()} == {
+        k: v.source for k, v in ours.thrust.items()}
+
+
 def test_fly_report_adds_attitude_and_thrust_from_tlog(tmp_path: Path) -> None:
     mission, track, summary = survey_run()
     write_tlog(tmp_path / "flight.tlog", 3)
