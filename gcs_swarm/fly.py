@@ -196,7 +196,8 @@ class FlyApp:
             core.handle_timer(due)
             self.flush()
             last_progress = time.monotonic()
-            await asyncio.sleep(0)  # the view, signals and sockets get their turn
+            if core.next_timer() is not None:  # due again at once (else the wait yields)
+                await asyncio.sleep(0)  # the view, signals and sockets get their turn
 
     async def _finish_pending_work(self) -> None:
         """Work done off the control tick joins the lockstep: a survey re-plan in its worker

@@ -200,3 +200,20 @@ async def test_signed_coordinator_on_a_real_socket_drops_unsigned_and_learns_no_
         unsigned.close()
         signed.close()
         await app.close()
+
+
+def test_fly_coalesces_each_paths_packets_in_order_within_the_size_limit() -> None:
+    """To a lockstep simulator, `fly` joins each path's packets of a tick into datagrams:
+    in order per path, whole packets, none past the limit unless one packet alone is."""
+    from gcs_swarm.fly import coalesce
+
+    a, b = (0, ("127.0.0.1", 14580)), (1, ("127.0.0.1", 14581))
+    packets = [(b"a1" * 10, a), (b"b1" * 10, b), (b"a2" * 10, a), (b"a3" * 10, a),
+               (b"big" * 40, b), (b"b2", b)]
+    out = coalesce(packets, max_bytes=50)
+    per_path = {p: [raw for raw, q in out if q == p] for p in (a, b)}
+    assert b"".join(per_path[a]) == b"a1" * 10 + b"a2" * 10 + b"a3" * 10
+    assert b"".join(per_path[b]) == b"b1" * 10 + b"big" * 40 + b"b2"
+    assert all(len(raw) <= 50 for raw, _ in out if raw != b"big" * 40)
+    assert per_path[a] == [b"a1" * 10 + b"a2" * 10, b"a3" * 10]  # the third did not fit
+    assert b"big" * 40 in per_path[b]  # a packet longer than the limit goes alone

@@ -82,3 +82,36 @@ async def test_world_steps_to_the_smallest_grant_and_reports_after_its_telemetry
 def test_unpaced_simulator_needs_lockstep() -> None:
     with pytest.raises(ValueError, match="needs --lockstep"):
         SimConfig(count=1, speed=math.inf)
+
+
+async def test_lockstep_sends_each_vehicles_batch_as_few_datagrams_ending_with_its_status(
+) -> None:
+    """Lockstep coalesces: a grant's telemetry and the status after it reach the ground
+    station in datagrams of several whole packets (at most an Ethernet MTU's payload), the
+    status last, so the ground station wakes about once per vehicle per grant."""
+    from sim_bridge.endpoint import COALESCE_MAX_BYTES
+
+    plan = _plan()
+    sock = _listen(plan.remote_port_base)
+    gcs = Packer(245, 190)
+    loop = asyncio.get_running_loop()
+    config = SimConfig(count=1, speed=math.inf, ports=plan, lockstep=True)
+    try:
+        async with SimBridge(config):
+            await _until_status(sock, FrameParser(), 0, [])
+            _grant(sock, gcs, plan.api_port(0), 1, 2_000_000)  # 2 s: 500 steps of telemetry
+            parser = FrameParser()
+            datagrams: list[list[Frame]] = []
+            done = False
+            while not done:
+                data = await asyncio.wait_for(loop.sock_recv(sock, 65535), TIMEOUT_S)
+                assert len(data) <= COALESCE_MAX_BYTES
+                datagrams.append(parser.feed_datagram(data))
+                done = any(f.msg_id == STATUS and f.msg.grant_usec == 2_000_000
+                           for f in datagrams[-1])
+            frames = [f for d in datagrams for f in d]
+            assert parser.stats.junk_bytes == 0  # whole packets only
+            assert len(frames) >= 3 * len(datagrams)  # several packets per datagram
+            assert frames[-1].msg_id == STATUS  # the status after everything it covers
+    finally:
+        sock.close()
