@@ -358,6 +358,12 @@ def build_world(config: SimConfig, send: Callable[[int, bytes], None], clock: Si
     )
 
 
+def _log_warm_up_failure(fut: asyncio.Future[None]) -> None:
+    """A failed kernel load is logged (the numpy forms fly on: `kernels.usable`)."""
+    if not fut.cancelled() and fut.exception() is not None:
+        log.error("loading the flight kernels failed: %r", fut.exception())
+
+
 WorldFactory = Callable[[SimConfig, Callable[[int, bytes], None], SimClock], World]
 
 
@@ -383,6 +389,7 @@ class SimBridge:
         self.grants = LockstepGrants(config.count) if config.lockstep else None
         self._granted = asyncio.Event()
         self._warming: asyncio.Future[None] | None = None
+        self._last_status: MAVLinkMessage | None = None
 
     # -- lifecycle -------------------------------------------------------------------------
 
@@ -419,13 +426,15 @@ class SimBridge:
         for endpoint in self.endpoints:
             endpoint.start()
         if self._world_factory is build_world:
-            # numba's import and the flight kernels' load (~0.5-1 s) in the executor, while
-            # the caller prints its ready lines and the ground station starts
+            # numba's import and the flight kernels' load (~0.5-1 s; a first-run compile
+            # ~10 s) in the executor, while the caller prints its ready lines and the ground
+            # station starts
             from sim_bridge.flight import kernels
 
             if kernels.AVAILABLE:
                 self._warming = asyncio.get_running_loop().run_in_executor(
                     None, kernels.warm_up)
+                self._warming.add_done_callback(_log_warm_up_failure)
         self.clock.start()
         run = self._run_lockstep() if self.grants is not None else self._run()
         self._task = asyncio.create_task(run, name="sim-bridge world")
@@ -483,17 +492,23 @@ class SimBridge:
         await asyncio.sleep(clock.wall_until_s(clock.now_s + self.world.dt_s))
 
     async def _warmed(self) -> None:
-        """Wait for the flight kernels (`start`) before the first step."""
+        """Lockstep: wait for the flight kernels (`start`) before the first step, every
+        vehicle's status repeated meanwhile (a first-run compile takes seconds: the ground
+        station hears the simulator alive, and the same seed flies the same kernels)."""
         if self._warming is not None:
             warming, self._warming = self._warming, None
-            await warming
-            self.clock.start()  # the wait is no lag: sim time 0 is now
+            while not warming.done():
+                await asyncio.wait({warming}, timeout=STATUS_REPEAT_WALL_S)
+                if not warming.done() and self._last_status is not None:
+                    # the last status again, not one for the new grant: not stepped there yet
+                    self._send_status(self._last_status)
+            self.clock.start()  # the wait is no lag: pacing starts at this step
 
     async def _run(self) -> None:
         def always(now_s: float, dt_s: float) -> bool:
             return True
 
-        await self._warmed()
+        # free-running: no wait for the kernels, the numpy forms step until they are loaded
         while True:
             self._step_batch(always)
             await self._pace()
@@ -540,12 +555,15 @@ class SimBridge:
         if rest:
             self.world.receive(instance, rest)
 
-    def _send_status(self) -> None:
-        """Every vehicle's SIM_LOCKSTEP_STATUS, on its own link after all it sent so far
-        (not through the link model: the handshake is the simulator's, not the radio's)."""
+    def _send_status(self, msg: MAVLinkMessage | None = None) -> None:
+        """Every vehicle's SIM_LOCKSTEP_STATUS (``msg``; default: for the time reached and
+        the grant), on its own link after all it sent so far (not through the link model:
+        the handshake is the simulator's, not the radio's)."""
         world, grants = self.world, self.grants
         assert world is not None and grants is not None
-        msg = grants.status(self.clock.now_s)
+        if msg is None:
+            msg = grants.status(self.clock.now_s)
+        self._last_status = msg
         for i, endpoint in enumerate(self.endpoints):
             endpoint.send(world.packers[i].pack(msg))
             endpoint.flush()

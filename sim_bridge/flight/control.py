@@ -271,7 +271,7 @@ class FlightController:
         self._since_pos_s += dt_s
         self._calls += 1
         position_due = self._pos_due or self._calls >= self.position_every
-        if self.compiled:
+        if self.compiled and kernels.usable():
             if position_due:
                 self._position_compiled(state, target, pos_mode, extra_acc_enu_m_s2)
             if any_att or any_rate:

@@ -30,6 +30,7 @@ import numpy as np
 AVAILABLE = importlib.util.find_spec("numba") is not None
 _lock = threading.Lock()
 _loaded: dict[str, Any] = {}
+_failed: list[BaseException] = []  # a load that failed: the numpy forms fly from then on
 
 
 def _compiled(fn: Callable[..., Any]) -> Any:
@@ -362,28 +363,45 @@ def _position_loop(
     return acc_o, force_o, q_o, yaw_o, rate_o, int_o, est_o, prev_o, any_rate
 
 
+def usable() -> bool:
+    """The kernels may be called now without waiting: loaded, or nobody is loading them (a
+    first call then loads them itself). False while `warm_up` runs in another thread: the
+    callers step with their numpy forms meanwhile (a free-running simulator never stalls
+    for a first-run compile)."""
+    return not _failed and (bool(_loaded) or not _lock.locked())
+
+
 def warm_up() -> None:
-    """Import numba and compile or load both kernels now, with a tiny fleet (thread-safe:
-    a second caller waits for the first)."""
+    """Import numba and compile or load every kernel now (thread-safe: a second caller waits
+    for the first); a failure is raised and kept (`usable` is False from then on)."""
     with _lock:
         if _loaded:
             return
-        rigid, inner = _compiled(_rigid_substep), _compiled(_inner_loop)
-        # one call each, with the argument types the flight code passes, loads the machine code
-        z3, z4, one = np.zeros((1, 3)), np.zeros((1, 4)), np.ones(1, dtype=bool)
-        quat = np.array([[1.0, 0.0, 0.0, 0.0]])
-        rigid(z4, z4, one, 1.0, 0.5, np.eye(4), z3, z3, quat, z3, z3, False, one, np.ones(3),
-              1.0, np.zeros(3), np.ones(3), np.zeros(3), 0.004, 9.8, 0.0)
-        inner(quat, z3, z3, quat, one, ~one, ~one, z4, z3, np.zeros(1), 0.5, 10.0, 1.0,
-              np.zeros(1), False, np.ones(3), np.ones(3), np.ones(3), np.ones(3), np.ones(3),
-              z3, np.zeros((1, 3), dtype=bool), False, np.ones(3), np.zeros(3), np.ones((3, 4)),
-              5.0)
-        position = _compiled(_position_loop)
-        b = np.zeros(1, dtype=bool)
-        position(z3, z3, quat, z3, z3, z3, np.zeros(1), np.zeros(1), one, b, z3, False, z3, z3,
-                 z3, np.zeros(1), 0.02, 0.1, np.ones(3), np.ones(3), np.ones(3), np.ones(3),
-                 np.ones(3), 1.0, np.ones(7), np.ones(3), np.ones(3), 2.0, 1.5, 2.0, 9.8)
-        _loaded["rigid"], _loaded["inner"], _loaded["position"] = rigid, inner, position
+        try:
+            _load()
+        except Exception as exc:
+            _failed.append(exc)
+            raise
+
+
+def _load() -> None:
+    """Compile or load every kernel and call each once with the argument types the flight
+    code passes (that loads its machine code)."""
+    rigid, inner = _compiled(_rigid_substep), _compiled(_inner_loop)
+    z3, z4, one = np.zeros((1, 3)), np.zeros((1, 4)), np.ones(1, dtype=bool)
+    quat = np.array([[1.0, 0.0, 0.0, 0.0]])
+    rigid(z4, z4, one, 1.0, 0.5, np.eye(4), z3, z3, quat, z3, z3, False, one, np.ones(3),
+          1.0, np.zeros(3), np.ones(3), np.zeros(3), 0.004, 9.8, 0.0)
+    inner(quat, z3, z3, quat, one, ~one, ~one, z4, z3, np.zeros(1), 0.5, 10.0, 1.0,
+          np.zeros(1), False, np.ones(3), np.ones(3), np.ones(3), np.ones(3), np.ones(3),
+          z3, np.zeros((1, 3), dtype=bool), False, np.ones(3), np.zeros(3), np.ones((3, 4)),
+          5.0)
+    position = _compiled(_position_loop)
+    b = np.zeros(1, dtype=bool)
+    position(z3, z3, quat, z3, z3, z3, np.zeros(1), np.zeros(1), one, b, z3, False, z3, z3,
+             z3, np.zeros(1), 0.02, 0.1, np.ones(3), np.ones(3), np.ones(3), np.ones(3),
+             np.ones(3), 1.0, np.ones(7), np.ones(3), np.ones(3), 2.0, 1.5, 2.0, 9.8)
+    _loaded["rigid"], _loaded["inner"], _loaded["position"] = rigid, inner, position
 
 
 def rigid_substep(*args: Any) -> Any:

@@ -132,7 +132,7 @@ class RigidBodyFleet:
         cmd = np.asarray(rotor_thrust_cmd_n, dtype=float)
         if cmd.shape != (self.n, 4):
             raise ValueError(f"rotor_thrust_cmd_n must have shape ({self.n}, 4), got {cmd.shape}")
-        if self.compiled:
+        if self.compiled and kernels.usable():
             steps = 1 if dt_s == self._h else substeps_for(dt_s, self.physics_rate_hz)
             for _ in range(steps):
                 self._compiled_substep(cmd)

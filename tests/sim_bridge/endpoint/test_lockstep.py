@@ -115,3 +115,37 @@ async def test_lockstep_sends_each_vehicles_batch_as_few_datagrams_ending_with_i
             assert frames[-1].msg_id == STATUS  # the status after everything it covers
     finally:
         sock.close()
+
+
+async def test_while_its_kernels_load_the_simulator_repeats_its_last_status(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A first run compiles the flight kernels for seconds: meanwhile the simulator keeps the
+    ground station hearing its last status (time 0, grant 0), never one for a grant it has
+    not stepped to (that would let the ground station tick on telemetry not yet sent)."""
+    from sim_bridge.flight import kernels
+
+    load = kernels.warm_up
+
+    def slow_load() -> None:
+        time.sleep(1.2)  # stands for a compile; > 2 status repeat periods (0.5 s)
+        load()
+
+    monkeypatch.setattr(kernels, "warm_up", slow_load)
+    plan = _plan()
+    sock = _listen(plan.remote_port_base)
+    gcs = Packer(245, 190)
+    config = SimConfig(count=1, speed=math.inf, ports=plan, lockstep=True)
+    try:
+        async with SimBridge(config) as sim:
+            parser = FrameParser()
+            await _until_status(sock, parser, 0, [])
+            _grant(sock, gcs, plan.api_port(0), 1, 100_000)
+            seen: list[Frame] = []
+            final = await _until_status(sock, parser, 100_000, seen)
+            early = [f.msg for f in seen if f.msg_id == STATUS and f is not final]
+            assert len(early) >= 2  # repeated while loading
+            assert all(m.grant_usec == 0 and m.time_usec == 0 for m in early)
+            assert 0.1 - 0.004 < final.msg.time_usec * 1e-6 <= 0.1 + 1e-9
+            assert sim.clock.now_s == pytest.approx(final.msg.time_usec * 1e-6, abs=1e-9)
+    finally:
+        sock.close()
