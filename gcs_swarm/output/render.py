@@ -5,17 +5,25 @@ the jobs are split between this process and one ``os.fork`` child (which inherit
 and the loaded matplotlib, so nothing is pickled, and exits without running any cleanup of
 ours); elsewhere, or for a single job, they run here in order. A child that fails or dies is
 never a lost figure: its jobs run again here, so an error raises here as it would without the
-child (`gcs_swarm.fly.write_outputs_safely` then keeps the summary and trajectory).
+child (`gcs_swarm.fly.write_outputs_safely` then keeps the summary and trajectory); nor is a
+child that hangs (a lock some other thread held at the fork): it is killed after
+CHILD_WAIT_S and its figures drawn here. The child writes nothing to the terminal.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 Job = tuple[Path, Callable[[], object]]
+#: wall seconds the child may take after this process drew its own half (its half takes
+#: about as long: ~1 s for the crop field's report)
+CHILD_WAIT_S = 30.0
+_POLL_S = 0.01
 
 
 def _forkable() -> bool:
@@ -36,6 +44,8 @@ def render(jobs: Sequence[Job]) -> list[Path]:
     if pid == 0:  # the child: draw its half, report by exit status only
         status = 1
         try:
+            # fresh streams: the inherited ones' locks may be held by a thread of the parent
+            sys.stdout = sys.stderr = open(os.devnull, "w")  # noqa: SIM115
             for _, draw in theirs:
                 draw()
             status = 0
@@ -45,8 +55,23 @@ def render(jobs: Sequence[Job]) -> list[Path]:
         for _, draw in mine:
             draw()
     finally:
-        _, status = os.waitpid(pid, 0)
-    if status != 0:  # the child failed: its figures are drawn here (an error raises here)
+        ok = _wait_child(pid, CHILD_WAIT_S)
+    if not ok:  # the child failed or hung: its figures are drawn here (an error raises here)
         for _, draw in theirs:
             draw()
     return [path for path, _ in jobs]
+
+
+def _wait_child(pid: int, timeout_s: float) -> bool:
+    """True if child ``pid`` exits with status 0 within timeout_s wall seconds; else it is
+    killed (if still running) and False."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return os.waitstatus_to_exitcode(status) == 0
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return False
+        time.sleep(_POLL_S)
