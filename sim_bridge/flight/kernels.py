@@ -8,7 +8,8 @@ step for 3. These kernels do the same arithmetic per vehicle in scalars, compile
 ``rigid_body`` and ``control`` stay the reference (RK4, wind, and no numba installed);
 ``tests/sim_bridge/flight/test_flight_kernels.py`` checks that both agree to rounding.
 
-``AVAILABLE`` is False without numba; then nothing here may be called. numba is imported
+``AVAILABLE`` is False without numba or with GCS_SWARM_NO_JIT=1; then nothing here may be
+called. numba is imported
 and the kernels compiled (first run) or loaded from the cache on their first call, or by
 ``warm_up`` beforehand (the simulator does it in a worker while the ground station starts,
 `sim_bridge.world.SimBridge.start`).
@@ -26,8 +27,10 @@ from typing import Any
 
 import numpy as np
 
-#: numba is a dependency; a bare install still runs on the numpy forms
-AVAILABLE = importlib.util.find_spec("numba") is not None
+#: numba is a dependency; a bare install still runs on the numpy forms, and so does
+#: GCS_SWARM_NO_JIT=1 (as for the coordinator's partition kernels)
+AVAILABLE = (importlib.util.find_spec("numba") is not None
+             and os.environ.get("GCS_SWARM_NO_JIT", "") not in ("1", "true", "yes"))
 _lock = threading.Lock()
 _loaded: dict[str, Any] = {}
 _failed: list[BaseException] = []  # a load that failed: the numpy forms fly from then on
