@@ -60,6 +60,9 @@ LOCKSTEP_DEAD_WALL_S = 15.0
 #: lockstep: wall seconds a survey re-plan may hold the simulator (it is waited for, so the
 #: hold lasts the same simulation time whatever the machine's load)
 REPLAN_WAIT_WALL_S = 120.0
+#: lockstep: largest datagram of joined packets to the simulator, bytes (an Ethernet MTU less
+#: the IP and UDP headers: a ``--connect``ed ``sim-bridge --lockstep`` may be on a network)
+COALESCE_MAX_BYTES = 1472
 fly_log = logging.getLogger("gcs_swarm.fly")
 
 
@@ -99,10 +102,14 @@ class FlyApp:
         return on_bytes
 
     def flush(self) -> None:
-        """Send everything the core has queued, each packet on its path's transport."""
+        """Send everything the core has queued, each packet on its path's transport; to a
+        lockstep simulator, each path's packets in as few datagrams as they fit in
+        (`coalesce`)."""
         out = self.core.datagrams_to_send(self.clock.now_s())
         if not out:
             return
+        if self.core.lockstep is not None and len(out) > 1:
+            out = coalesce(out)
         transports = self.transports
         if len(transports) == 1:
             transports[0].send_many((raw, peer) for raw, (_, peer) in out)
@@ -171,7 +178,8 @@ class FlyApp:
                 self.flush()  # a grant for a vehicle heard late
                 self._progress.clear()
                 try:
-                    await asyncio.wait_for(self._progress.wait(), REGRANT_WALL_S)
+                    async with asyncio.timeout(REGRANT_WALL_S):  # no task, unlike wait_for
+                        await self._progress.wait()
                     continue
                 except TimeoutError:
                     pass
@@ -188,7 +196,8 @@ class FlyApp:
             core.handle_timer(due)
             self.flush()
             last_progress = time.monotonic()
-            await asyncio.sleep(0)  # the view, signals and sockets get their turn
+            if core.next_timer() is not None:  # due again at once (else the wait yields)
+                await asyncio.sleep(0)  # the view, signals and sockets get their turn
 
     async def _finish_pending_work(self) -> None:
         """Work done off the control tick joins the lockstep: a survey re-plan in its worker
@@ -211,6 +220,31 @@ def _origin_summary(session: CoordinatorSession) -> dict[str, Any] | None:
         return None
     return {"lat_deg": origin.lat_deg, "lon_deg": origin.lon_deg, "alt_m": origin.alt_m,
             "source": session.phases.origin_source}
+
+
+def coalesce(packets: list[tuple[bytes, tuple[int, Hashable]]],
+             max_bytes: int = COALESCE_MAX_BYTES) -> list[tuple[bytes, tuple[int, Hashable]]]:
+    """The packets of each path joined into datagrams of at most ``max_bytes`` (whole packets,
+    in order; a longer packet alone). For a lockstep simulator only: sim-bridge parses every
+    packet of a datagram in order, and one datagram per vehicle per tick (its setpoint, then
+    its grant) wakes it once instead of twice."""
+    joined: dict[tuple[int, Hashable], list[bytes]] = {}
+    size: dict[tuple[int, Hashable], int] = {}
+    out: list[tuple[bytes, tuple[int, Hashable]]] = []
+    for raw, path in packets:
+        held = joined.get(path)
+        if held is None:
+            joined[path] = [raw]
+            size[path] = len(raw)
+            continue
+        if size[path] + len(raw) > max_bytes:
+            out.append((b"".join(held), path))
+            held.clear()
+            size[path] = 0
+        held.append(raw)
+        size[path] += len(raw)
+    out.extend((b"".join(held), path) for path, held in joined.items() if held)
+    return out
 
 
 def write_fly_outputs(out: Path, session: CoordinatorSession, *,
@@ -369,9 +403,16 @@ def run_fly(args: argparse.Namespace) -> int:
     except MissionError as exc:
         return fail(str(exc), EXIT_BAD_INPUT)
     quiet = bool(getattr(args, "quiet", False))
-    prepare_kernels(Console(quiet=quiet))  # before the control loop, which must never wait
     try:
         plan = plan_fly(args, mission)
+    except (ValueError, OSError, NotImplementedError, TransportError) as exc:
+        return fail(str(exc), EXIT_BAD_INPUT)
+    # the partition kernels load before the control loop, which must never wait; with a
+    # lockstep simulator, while it starts (no simulated time passes before the first tick)
+    warm_beside_sim = plan.simulator is not None and plan.lockstep
+    if not warm_beside_sim:
+        prepare_kernels(Console(quiet=quiet))
+    try:
         plan.out.mkdir(parents=True, exist_ok=True)
         config = PhaseConfig(connect_timeout_s=float(
             getattr(args, "connect_timeout_s", None) or PhaseConfig.connect_timeout_s))
@@ -438,10 +479,16 @@ def run_fly(args: argparse.Namespace) -> int:
             await app.open()  # bind before the vehicles start talking
             sim = BuiltinSimulator(plan.simulator, plan.out) if plan.simulator else None
             sim_exit: asyncio.Future[int] | None = None
+            warm = (asyncio.get_running_loop().run_in_executor(
+                None, prepare_kernels, Console(quiet=quiet)) if warm_beside_sim else None)
             try:
                 if sim is not None:
                     try:
                         started = await start_simulator(sim)
+                        if warm is not None:
+                            await warm
+                            gc.collect()  # what the kernels loaded lives for the run too
+                            gc.freeze()
                     except BaseException:
                         await app.close()
                         raise

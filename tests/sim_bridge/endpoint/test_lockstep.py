@@ -82,3 +82,70 @@ async def test_world_steps_to_the_smallest_grant_and_reports_after_its_telemetry
 def test_unpaced_simulator_needs_lockstep() -> None:
     with pytest.raises(ValueError, match="needs --lockstep"):
         SimConfig(count=1, speed=math.inf)
+
+
+async def test_lockstep_sends_each_vehicles_batch_as_few_datagrams_ending_with_its_status(
+) -> None:
+    """Lockstep coalesces: a grant's telemetry and the status after it reach the ground
+    station in datagrams of several whole packets (at most an Ethernet MTU's payload), the
+    status last, so the ground station wakes about once per vehicle per grant."""
+    from sim_bridge.endpoint import COALESCE_MAX_BYTES
+
+    plan = _plan()
+    sock = _listen(plan.remote_port_base)
+    gcs = Packer(245, 190)
+    loop = asyncio.get_running_loop()
+    config = SimConfig(count=1, speed=math.inf, ports=plan, lockstep=True)
+    try:
+        async with SimBridge(config):
+            await _until_status(sock, FrameParser(), 0, [])
+            _grant(sock, gcs, plan.api_port(0), 1, 2_000_000)  # 2 s: 500 steps of telemetry
+            parser = FrameParser()
+            datagrams: list[list[Frame]] = []
+            done = False
+            while not done:
+                data = await asyncio.wait_for(loop.sock_recv(sock, 65535), TIMEOUT_S)
+                assert len(data) <= COALESCE_MAX_BYTES
+                datagrams.append(parser.feed_datagram(data))
+                done = any(f.msg_id == STATUS and f.msg.grant_usec == 2_000_000
+                           for f in datagrams[-1])
+            frames = [f for d in datagrams for f in d]
+            assert parser.stats.junk_bytes == 0  # whole packets only
+            assert len(frames) >= 3 * len(datagrams)  # several packets per datagram
+            assert frames[-1].msg_id == STATUS  # the status after everything it covers
+    finally:
+        sock.close()
+
+
+async def test_while_its_kernels_load_the_simulator_repeats_its_last_status(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A first run compiles the flight kernels for seconds: meanwhile the simulator keeps the
+    ground station hearing its last status (time 0, grant 0), never one for a grant it has
+    not stepped to (that would let the ground station tick on telemetry not yet sent)."""
+    from sim_bridge.flight import kernels
+
+    load = kernels.warm_up
+
+    def slow_load() -> None:
+        time.sleep(1.2)  # stands for a compile; > 2 status repeat periods (0.5 s)
+        load()
+
+    monkeypatch.setattr(kernels, "warm_up", slow_load)
+    plan = _plan()
+    sock = _listen(plan.remote_port_base)
+    gcs = Packer(245, 190)
+    config = SimConfig(count=1, speed=math.inf, ports=plan, lockstep=True)
+    try:
+        async with SimBridge(config) as sim:
+            parser = FrameParser()
+            await _until_status(sock, parser, 0, [])
+            _grant(sock, gcs, plan.api_port(0), 1, 100_000)
+            seen: list[Frame] = []
+            final = await _until_status(sock, parser, 100_000, seen)
+            early = [f.msg for f in seen if f.msg_id == STATUS and f is not final]
+            assert len(early) >= 2  # repeated while loading
+            assert all(m.grant_usec == 0 and m.time_usec == 0 for m in early)
+            assert 0.1 - 0.004 < final.msg.time_usec * 1e-6 <= 0.1 + 1e-9
+            assert sim.clock.now_s == pytest.approx(final.msg.time_usec * 1e-6, abs=1e-9)
+    finally:
+        sock.close()
