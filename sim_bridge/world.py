@@ -15,6 +15,7 @@ station's grants (`sim_bridge.lockstep`). Use it from Python as
 from __future__ import annotations
 
 import asyncio
+import functools
 import heapq
 import logging
 import math
@@ -355,6 +356,8 @@ def build_world(config: SimConfig, send: Callable[[int, bytes], None], clock: Si
         )
         autopilots.append(Autopilot(identity, rng=np.random.default_rng(seeds[2 + i])))
         packers.append(Packer(config.sys_id(i), 1, signing_key=config.signing_key))
+    for i, ap in enumerate(autopilots):  # ATTITUDE_TARGET in every mode, as PX4 reports it
+        ap.telemetry.controller_attitude = functools.partial(controller.attitude_setpoint, i)
     return World(
         fdm=fdm,
         controller=controller,

@@ -15,9 +15,14 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_swarm.map_projection import LocalGeodetic
-from sim_bridge.autopilot.frames import quat_from_yaw
+from sim_bridge.autopilot.frames import frd_from_flu, quat_from_yaw, quat_ned_frd_from_enu_flu
 from sim_bridge.autopilot.modes import base_mode, custom_mode
-from sim_bridge.autopilot.status import VehicleStatus
+from sim_bridge.autopilot.status import AttitudeEcho, VehicleStatus
+
+#: the flight controller's last attitude setpoint: (quaternion FLU -> ENU, body rates FLU,
+#: thrust 0..1), `FlightController.attitude_setpoint` of one vehicle
+AttitudeSource = Callable[[], tuple[tuple[float, float, float, float],
+                                    tuple[float, float, float], float]]
 
 M = mavlink
 #: Fixed UNIX epoch of simulation time 0 (2025-01-01T00:00:00Z), for SYSTEM_TIME.
@@ -150,6 +155,8 @@ class TelemetryBuilder:
     """Builds each telemetry message from a :class:`VehicleStatus` (plain pymavlink objects)."""
 
     def __init__(self, status: VehicleStatus, geo: LocalGeodetic, rng: np.random.Generator) -> None:
+        #: set by the world that flies this vehicle: ATTITUDE_TARGET outside attitude offboard
+        self.controller_attitude: AttitudeSource | None = None
         self.status = status
         self.geo = geo
         self.rng = rng
@@ -426,8 +433,12 @@ class TelemetryBuilder:
 
     def attitude_target(self, now_s: float) -> mavlink.MAVLink_message | None:
         at = self.status.attitude_target
-        if at is None:
-            return None
+        if at is None:  # no offboard attitude target: the flight controller's own, as PX4
+            if not self.status.armed or self.controller_attitude is None:
+                return None
+            q_enu_flu, rates_flu, thrust_norm = self.controller_attitude()
+            at = AttitudeEcho(quat_ned_frd_from_enu_flu(q_enu_flu), frd_from_flu(rates_flu),
+                              thrust_norm, 0)
         p, q, r = at.rates_frd_rad_s
         thrust = 0.0 if math.isnan(at.thrust_norm) else at.thrust_norm
         return M.MAVLink_attitude_target_message(

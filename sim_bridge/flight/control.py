@@ -392,6 +392,17 @@ class FlightController:
         self.thrust_sp_n = thrust
         return rotor
 
+    def attitude_setpoint(self, i: int) -> tuple[tuple[float, float, float, float],
+                                                 tuple[float, float, float], float]:
+        """Vehicle ``i``'s last attitude setpoint, as PX4's ATTITUDE_TARGET reports its
+        controller's in every mode: (quaternion w, x, y, z FLU body -> ENU, body rates FLU
+        rad/s, collective thrust 0..1 of the maximum)."""
+        q = self.attitude_sp_quat_wxyz[i]
+        w = self.rate_sp_body_rad_s[i]
+        thrust = float(self.thrust_sp_n[i]) / float(self.params.thrust_max_n)
+        return ((float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+                (float(w[0]), float(w[1]), float(w[2])), min(max(thrust, 0.0), 1.0))
+
     def _all_off(self) -> FloatArray:
         """Every vehicle's motors off: zero thrust, integrators and held yaw cleared."""
         n = self.n

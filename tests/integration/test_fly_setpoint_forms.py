@@ -97,11 +97,17 @@ def test_short_crop_field_is_covered_in_each_form(tmp_path, form, message, min_r
         if run_start <= msg.time_boot_ms / 1000.0 <= run_end:
             key = (msg.get_type(), msg.get_srcSystem())
             plot_msgs[key] = plot_msgs.get(key, 0) + 1
-    # (the stand-in echoes ATTITUDE_TARGET only for attitude setpoints; PX4 in every mode)
-    for kind in ("ATTITUDE", "ATTITUDE_TARGET") if form == "attitude" else ("ATTITUDE",):
+    # (ATTITUDE_TARGET is the flight controller's in every mode, as PX4's)
+    for kind in ("ATTITUDE", "ATTITUDE_TARGET"):
         for sid in (1, 2, 3):
             assert plot_msgs.get((kind, sid), 0) / (run_end - run_start) >= 4.0, (kind, sid)
-    assert (out / "attitude.png").exists()
+    assert (out / "attitude.png").exists() and (out / "thrust.png").exists()
+    if form == "position":  # the controller's own thrust: the X500 hovers at 0.592
+        from gcs_swarm.output.tlog_reader import read_flight_attitude
+
+        for sid, series in read_flight_attitude(out / "flight.tlog").thrust.items():
+            assert series.source == "ATTITUDE_TARGET"
+            assert np.median(series.thrust) == pytest.approx(0.592, abs=0.05), sid
     if form == "attitude":
         # the law's collective thrust sits at the X500's hover fraction (0.592) while it
         # cruises, and never drops below MIN_UP_ACCEL (0.3 g x 0.592) or saturates
