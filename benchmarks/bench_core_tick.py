@@ -29,7 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench_coordinator import _mission_text, _sys_ids
 
 from gcs_swarm.coordinator.core import CoordinatorCore, LinkSpec
-from gcs_swarm.coordinator.phases import Phase, VehiclePlan
+from gcs_swarm.coordinator.lifecycle import VehicleLifecycle, VehicleState
+from gcs_swarm.coordinator.phases import Phase
 from gcs_swarm.coordinator.session import CoordinatorSession
 from gcs_swarm.mavlink import Packer
 from gcs_swarm.mavlink.dialect import mavlink2
@@ -70,9 +71,13 @@ def run(n: int, ticks: int) -> dict[str, float]:
             core.receive_datagram(raw, paths[i], 0.0)
     if not all(v.pos_enu_m is not None for v in session.fleet.vehicles.values()):
         raise RuntimeError("a vehicle has no position")
-    session.phases.plans = {sid: VehiclePlan(sid, entered_setpoint_mode=True)
-                            for sid in session.fleet.vehicles}
-    session.phases.phase, session.phases.run_start_s = Phase.RUN, 0.0
+    ph = session.phases  # as bench_coordinator: every vehicle a member, phase RUN
+    ph.plans = {sid: VehicleLifecycle(sid, session.fleet, ph.config,
+                                      lambda t, level, text: ph.note(text, level))
+                for sid in session.fleet.vehicles}
+    for plan in ph.plans.values():
+        plan.state, plan.was_member = VehicleState.MEMBER, True
+    ph.phase, ph.run_start_s = Phase.RUN, 0.0
     frames = [[position(i, 20 * k) for i in range(n)] for k in range(30)]
     slow = [(raw, paths[i]) for i in range(n) for raw in status(i)]
     gc.collect()
