@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from gcs_swarm.coverage.control import control_input
 from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.geometry.jit import warm_up
+from gcs_swarm.geometry.pairs import DelaunayCache
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
 from gcs_swarm.mission.domain import Mission, SetpointForm, SurveyTask
@@ -43,8 +44,15 @@ SEPARATION_STOP_FACTOR = 1.5
 POSITION_LOOKAHEAD_S = 1.0
 
 
-def _fast_partition(region: PlanarRegion, pos_m: FloatArray) -> Partition:
-    return partition_swarm(region, pos_m, want_cells=False)
+def fast_partition() -> PartitionFn:
+    """The coordinator's partition: masses and centroids only, each tick starting from the
+    last tick's Delaunay triangulation (its own `DelaunayCache`)."""
+    cache = DelaunayCache()
+
+    def partition(region: PlanarRegion, pos_m: FloatArray) -> Partition:
+        return partition_swarm(region, pos_m, want_cells=False, delaunay=cache)
+
+    return partition
 
 
 @dataclass(frozen=True)
@@ -101,7 +109,7 @@ class ControlLoop:
         *,
         motion: RegionMotion | None = None,
         safety: SafetyLayer | None = None,
-        partition: PartitionFn = _fast_partition,
+        partition: PartitionFn | None = None,
         form: SetpointForm | None = None,
         replan_executor: Executor | None = None,
     ) -> None:
@@ -126,7 +134,7 @@ class ControlLoop:
             stop_distance_m=SEPARATION_STOP_FACTOR * d_c,
         )
         self.form: SetpointForm = form if form is not None else mission.control.setpoint
-        self._partition = partition
+        self._partition = partition if partition is not None else fast_partition()
         warm_up()  # compile or load the partition kernels now, never in a control tick
 
     @property

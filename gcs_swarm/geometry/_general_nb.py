@@ -63,7 +63,29 @@ def _pairs_py(
             else:
                 cand[e, 1] = a  # "no constraint"
             e += 1
-    return ei, ej, cand
+    # canonical order (i < j, sorted by (i, j)): the pairs of a triangulation do not depend
+    # on how its triangles happen to be listed (Qhull's output or a repaired one)
+    top = 0
+    for e in range(ne):
+        if ei[e] > ej[e]:
+            a = ei[e]
+            ei[e] = ej[e]
+            ej[e] = a
+        top = max(top, ej[e])
+    key = np.empty(ne, dtype=np.intp)
+    for e in range(ne):
+        key[e] = ei[e] * (top + 1) + ej[e]
+    order = np.argsort(key)
+    si = np.empty(ne, dtype=np.intp)
+    sj = np.empty(ne, dtype=np.intp)
+    sc = np.empty((ne, 2), dtype=np.intp)
+    for e in range(ne):
+        o = order[e]
+        si[e] = ei[o]
+        sj[e] = ej[o]
+        sc[e, 0] = cand[o, 0]
+        sc[e, 1] = cand[o, 1]
+    return si, sj, sc
 
 
 def _edges_py(
@@ -472,8 +494,187 @@ def _owner_by_offsets(
     return cand[best]
 
 
+#: relative error bounds of the floating-point orientation and incircle determinants
+#: (Shewchuk's ccwerrboundA and iccerrboundA, rounded up): a determinant smaller than this
+#: times its permanent has no certain sign
+_ORIENT_BOUND = 4e-16
+_INCIRCLE_BOUND = 1.2e-15
+
+
+def _ccw(pts: FloatArray, a: int, b: int, c: int) -> bool:
+    """Triangle (a, b, c) turns counter-clockwise, beyond rounding."""
+    acx = pts[a, 0] - pts[c, 0]
+    bcx = pts[b, 0] - pts[c, 0]
+    acy = pts[a, 1] - pts[c, 1]
+    bcy = pts[b, 1] - pts[c, 1]
+    left = acx * bcy
+    right = acy * bcx
+    return left - right > _ORIENT_BOUND * (abs(left) + abs(right))
+
+
+def _straight(pts: FloatArray, a: int, b: int, c: int, dot: float) -> bool:
+    """a, b, c lie on one line exactly (their orientation determinant is zero in floating
+    point, as on a row of generators with one coordinate in common), b between a and c."""
+    acx = pts[a, 0] - pts[c, 0]
+    bcx = pts[b, 0] - pts[c, 0]
+    acy = pts[a, 1] - pts[c, 1]
+    bcy = pts[b, 1] - pts[c, 1]
+    return acx * bcy - acy * bcx == 0.0 and dot > 0.0
+
+
+def _in_circle(pts: FloatArray, a: int, b: int, c: int, d: int) -> bool:
+    """d lies inside the circumcircle of the counter-clockwise triangle (a, b, c), beyond
+    rounding."""
+    adx = pts[a, 0] - pts[d, 0]
+    ady = pts[a, 1] - pts[d, 1]
+    bdx = pts[b, 0] - pts[d, 0]
+    bdy = pts[b, 1] - pts[d, 1]
+    cdx = pts[c, 0] - pts[d, 0]
+    cdy = pts[c, 1] - pts[d, 1]
+    alift = adx * adx + ady * ady
+    blift = bdx * bdx + bdy * bdy
+    clift = cdx * cdx + cdy * cdy
+    det = (alift * (bdx * cdy - cdx * bdy) + blift * (cdx * ady - adx * cdy)
+           + clift * (adx * bdy - bdx * ady))
+    perm = (alift * (abs(bdx * cdy) + abs(cdx * bdy)) + blift * (abs(cdx * ady) + abs(adx * cdy))
+            + clift * (abs(adx * bdy) + abs(bdx * ady)))
+    return det > _INCIRCLE_BOUND * perm
+
+
+def _repair_py(pts: FloatArray, simp: NDArray[np.intc], nb: NDArray[np.intc]) -> int:
+    """Make the triangulation (simp, nb) (T, 3) of an earlier position of the generators pts
+    (N, 2) a Delaunay triangulation of pts, in place: the number of edge flips it took, or -1
+    when it cannot (then simp and nb are garbage and Qhull must triangulate afresh).
+
+    simp: counter-clockwise triangles; nb[t, k]: the triangle across the side opposite
+    simp[t, k] (-1: on the hull), as Qhull gives them. The triangulation is still valid when
+    every triangle is still counter-clockwise and its boundary still a convex polygon turning
+    once, each beyond rounding (a boundary vertex exactly on the line of its neighbours,
+    between them, counts as convex: Qhull keeps it on the hull too). Then it covers the
+    convex hull exactly once: a map of a disk whose triangles all keep their orientation and
+    whose boundary winds once around each inside point covers that point once. Lawson's
+    flips then turn any triangulation of the points into a Delaunay one: an edge whose far
+    vertex lies inside the circumcircle of the near triangle is replaced by the other
+    diagonal of the (then convex) quadrilateral, and the four edges around it are checked
+    again. A near-cocircular quadrilateral (sign of the incircle test within rounding) keeps
+    its diagonal: both are Delaunay there, the Voronoi
+    edge between them has no length.
+    """
+    ntri = simp.shape[0]
+    for t in range(ntri):
+        if not _ccw(pts, simp[t, 0], simp[t, 1], simp[t, 2]):
+            return -1
+    # the hull: next_v[a] = b for each boundary side a -> b (the triangle on its left)
+    n = pts.shape[0]
+    next_v = np.full(n, -1, dtype=np.intp)
+    n_hull = 0
+    for t in range(ntri):
+        for k in range(3):
+            if nb[t, k] < 0:
+                next_v[simp[t, (k + 1) % 3]] = simp[t, (k + 2) % 3]
+                n_hull += 1
+    start = -1
+    for v in range(n):
+        if next_v[v] >= 0:
+            start = v
+            break
+    if start < 0:
+        return -1
+    turning = 0.0
+    a = start
+    b = next_v[a]
+    for _ in range(n_hull):
+        c = next_v[b]
+        if c < 0:
+            return -1
+        ux = pts[b, 0] - pts[a, 0]
+        uy = pts[b, 1] - pts[a, 1]
+        vx = pts[c, 0] - pts[b, 0]
+        vy = pts[c, 1] - pts[b, 1]
+        if not _ccw(pts, a, b, c) and not _straight(pts, a, b, c, ux * vx + uy * vy):
+            return -1
+        turning += np.arctan2(ux * vy - uy * vx, ux * vx + uy * vy)
+        a = b
+        b = c
+    if a != start or turning > 3.0 * np.pi:  # not one cycle, or wound more than once
+        return -1
+    # Lawson's flips; stack of (triangle, side) to check
+    max_flips = 4 * ntri + 16
+    cap = 3 * ntri + 4 * max_flips
+    st_t = np.empty(cap, dtype=np.intp)
+    st_k = np.empty(cap, dtype=np.intp)
+    top = 0
+    for t in range(ntri):
+        for k in range(3):
+            if nb[t, k] > t:
+                st_t[top] = t
+                st_k[top] = k
+                top += 1
+    flips = 0
+    while top > 0:
+        top -= 1
+        t = st_t[top]
+        k = st_k[top]
+        u = nb[t, k]
+        if u < 0:
+            continue
+        c = simp[t, k]
+        a = simp[t, (k + 1) % 3]
+        b = simp[t, (k + 2) % 3]
+        m = 0
+        while m < 3 and nb[u, m] != t:
+            m += 1
+        if m == 3:
+            return -1
+        d = simp[u, m]
+        if not _in_circle(pts, c, a, b, d):
+            continue
+        if flips == max_flips or not (_ccw(pts, c, a, d) and _ccw(pts, d, b, c)):
+            return -1
+        x_bc = nb[t, (k + 1) % 3]
+        x_ca = nb[t, (k + 2) % 3]
+        y_ad = nb[u, (m + 1) % 3]
+        y_db = nb[u, (m + 2) % 3]
+        # t = (c, a, d), u = (d, b, c)
+        simp[t, 0] = c
+        simp[t, 1] = a
+        simp[t, 2] = d
+        nb[t, 0] = y_ad
+        nb[t, 1] = u
+        nb[t, 2] = x_ca
+        simp[u, 0] = d
+        simp[u, 1] = b
+        simp[u, 2] = c
+        nb[u, 0] = x_bc
+        nb[u, 1] = t
+        nb[u, 2] = y_db
+        if y_ad >= 0:
+            for r in range(3):
+                if nb[y_ad, r] == u:
+                    nb[y_ad, r] = t
+        if x_bc >= 0:
+            for r in range(3):
+                if nb[x_bc, r] == t:
+                    nb[x_bc, r] = u
+        flips += 1
+        st_t[top] = t
+        st_k[top] = 0
+        st_t[top + 1] = t
+        st_k[top + 1] = 2
+        st_t[top + 2] = u
+        st_k[top + 2] = 0
+        st_t[top + 3] = u
+        st_k[top + 3] = 2
+        top += 4
+    return flips
+
+
 pairs_kernel = njit_cached(_pairs_py)
 edges_kernel = njit_cached(_edges_py)
 _owner_by_offsets = njit_cached(_owner_by_offsets)
 _outline_owners = njit_cached(_outline_owners)
 moments_kernel = njit_cached(_moments_py)
+_ccw = njit_cached(_ccw)
+_straight = njit_cached(_straight)
+_in_circle = njit_cached(_in_circle)
+repair_kernel = njit_cached(_repair_py)

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs_swarm.geometry.moments import cell_moments
-from gcs_swarm.geometry.pairs import EdgeSet, voronoi_edges
+from gcs_swarm.geometry.pairs import DelaunayCache, EdgeSet, voronoi_edges
 from gcs_swarm.geometry.small import SmallRegion, small_cell_moments
 
 FloatArray = NDArray[np.float64]
@@ -80,8 +80,10 @@ def _c_int(a: IntArray) -> IntArray:
     return np.array(a, dtype=np.intp, order="C")
 
 
-def general_edges(pts_b: FloatArray) -> EdgeSet:
-    """`pairs.voronoi_edges(pts_b)` by the fastest available backend (Qhull either way)."""
+def general_edges(pts_b: FloatArray, cache: DelaunayCache | None = None) -> EdgeSet:
+    """`pairs.voronoi_edges(pts_b)` by the fastest available backend. ``cache``: the last
+    triangulation, repaired by the compiled kernel when it still fits (numpy backend:
+    Qhull every time, the cache unused)."""
     nb = _general()
     if nb is None:
         return voronoi_edges(pts_b)
@@ -96,7 +98,7 @@ def general_edges(pts_b: FloatArray) -> EdgeSet:
     def arrays_fn(pts: FloatArray, i: IntArray, j: IntArray, cand: IntArray) -> Any:
         return nb.edges_kernel(pts, _c_int(i), _c_int(j), _c_int(cand))
 
-    return voronoi_edges(pts_b, pairs_fn, arrays_fn)
+    return voronoi_edges(pts_b, pairs_fn, arrays_fn, cache, nb.repair_kernel)
 
 
 def general_moments(
@@ -141,4 +143,7 @@ def warm_up() -> float:
     pts = np.column_stack([np.repeat(grid, 4), np.tile(grid, 4)])  # n > SMALL_N
     pts = pts + 0.01 * np.sin(np.arange(16.0))[:, None]  # not cocircular
     general_moments(poly, pts, general_edges(pts), 0.0)
+    cache = DelaunayCache()
+    general_edges(pts, cache)
+    general_edges(pts, cache)  # the repair kernel
     return time.perf_counter() - t0

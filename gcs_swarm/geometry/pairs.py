@@ -6,7 +6,11 @@ neighbours of the unbounded diagram (extra pairs are harmless: their edge comes 
 
 - n <= SMALL_N: all pairs, every generator a constraint (exact for any input, also collinear).
 - otherwise: Delaunay edges (scipy/Qhull); constraints are the two opposite vertices, so the
-  edge ends at the two circumcentres (paper Remark 2).
+  edge ends at the two circumcentres (paper Remark 2). Given a `DelaunayCache` (the
+  coordinator's, tick after tick) the last triangulation is repaired by edge flips when it is
+  still a triangulation of the moved generators (the compiled `repair_kernel`), Qhull only
+  runs when it is not: the same Delaunay triangulation wherever it is unique, so the same
+  pairs in the same canonical order.
 - collinear input (Qhull refuses it): pairs of generators up to 3 apart along the line, with
   the generators up to 4 further on each side as constraints.
 """
@@ -65,7 +69,7 @@ def delaunay_pairs(
 ) -> tuple[IntArray, IntArray, IntArray]:
     """Delaunay edges (i, j) (E,), each once, with their constraints (E, 2): the vertex
     opposite in the triangle that lists the edge and the one opposite in its neighbour (i,
-    meaning "none", on the hull). Order: per side 0, 1, 2 of the triangles, by triangle."""
+    meaning "none", on the hull). Order: i < j, sorted by (i, j)."""
     simp, nb = simplices, neighbors
     ntri = len(simp)
     ei = np.concatenate([simp[:, 1], simp[:, 2], simp[:, 0]])
@@ -76,19 +80,87 @@ def delaunay_pairs(
     ei, ej, opp, nbr = ei[keep], ej[keep], opp[keep], nbr[keep]
     opp2 = np.where(nbr >= 0, simp[nbr].sum(axis=1) - ei - ej, ei)  # ei = "no constraint"
     cand: IntArray = np.column_stack([opp, opp2]).astype(np.intp)
-    return ei.astype(np.intp), ej.astype(np.intp), cand
+    # canonical order (i < j, sorted by (i, j)): the pairs of a triangulation do not depend
+    # on how its triangles happen to be listed (Qhull's output or a repaired one)
+    lo = np.minimum(ei, ej).astype(np.intp)
+    hi = np.maximum(ei, ej).astype(np.intp)
+    order = np.argsort(lo * (int(hi.max(initial=0)) + 1) + hi, kind="stable")
+    return lo[order], hi[order], cand[order]
+
+
+#: repair(pts (N, 2), simplices (T, 3), neighbors (T, 3)) -> flips, or -1: see
+#: `_general_nb._repair_py` (arrays changed in place)
+RepairFn = Callable[[FloatArray, NDArray[np.intc], NDArray[np.intc]], int]
+
+
+class DelaunayCache:
+    """The last Delaunay triangulation of a sequence of generator sets (a control loop's,
+    tick after tick), for `candidates` to repair instead of triangulating afresh.
+
+    Holds Qhull's simplices (counter-clockwise) and neighbours of the last call, as repaired
+    since; kept only when Qhull dropped no point. Counters: ``repaired`` (calls served by the
+    repair), ``rebuilt`` (Qhull ran), ``flips`` (edge flips of the repairs).
+    """
+
+    def __init__(self) -> None:
+        self._simp: NDArray[np.intc] | None = None
+        self._nbr: NDArray[np.intc] | None = None
+        self._n = 0
+        self.repaired = 0
+        self.rebuilt = 0
+        self.flips = 0
+
+    def triangulate(self, pts: FloatArray, repair: RepairFn | None
+                    ) -> tuple[NDArray[np.intc], NDArray[np.intc], bool] | None:
+        """(simplices, neighbors, Qhull dropped coincident points) of a Delaunay
+        triangulation of pts (N > 2, 2), or None for collinear input. ``repair``: the
+        repair kernel (None: Qhull every time). The arrays returned are the cache's own,
+        read-only to the caller until the next call."""
+        simp, nbr = self._simp, self._nbr
+        if repair is not None and simp is not None and nbr is not None and self._n == len(pts):
+            flips = repair(pts, simp, nbr)
+            if flips >= 0:
+                self.repaired += 1
+                self.flips += flips
+                return simp, nbr, False
+        self.rebuilt += 1
+        self._simp = self._nbr = None
+        tri = delaunay(pts)
+        if tri is None:
+            return None
+        simp = np.array(tri.simplices, dtype=np.intc, order="C")
+        nbr = np.array(tri.neighbors, dtype=np.intc, order="C")
+        degenerate = len(tri.coplanar) > 0
+        p = pts[simp]
+        cw = ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+              - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])) < 0.0
+        if cw.any():  # scipy lists 2-D triangles counter-clockwise; the repair relies on it
+            simp[cw] = simp[cw][:, [0, 2, 1]]
+            nbr[cw] = nbr[cw][:, [0, 2, 1]]
+        if not degenerate:
+            self._simp, self._nbr, self._n = simp, nbr, len(pts)
+        return simp, nbr, degenerate
 
 
 def candidates(
-    pts: FloatArray, pairs_fn: PairsFn = delaunay_pairs
+    pts: FloatArray, pairs_fn: PairsFn = delaunay_pairs, cache: DelaunayCache | None = None,
+    repair: RepairFn | None = None,
 ) -> tuple[IntArray, IntArray, IntArray, bool]:
     """Candidate pairs (i, j) (E,), their constraint generators (E, K) and whether Qhull
     dropped coincident points (see the module docstring for the three cases); pairs_fn turns
-    Qhull's simplices and neighbours into pairs (`delaunay_pairs` or its compiled twin)."""
+    Qhull's simplices and neighbours into pairs (`delaunay_pairs` or its compiled twin);
+    ``cache`` with ``repair``: start from the last triangulation (`DelaunayCache`)."""
     n = len(pts)
     if n <= SMALL_N:
         i, j = np.triu_indices(n, k=1)
         return i, j, np.broadcast_to(np.arange(n), (len(i), n)), False
+    if cache is not None:
+        got = cache.triangulate(pts, repair)
+        if got is None:
+            return _collinear_candidates(pts)
+        simp, nbr, degenerate = got
+        ei, ej, cand = pairs_fn(simp, nbr)
+        return ei, ej, cand, degenerate
     tri = delaunay(pts)
     if tri is None:
         return _collinear_candidates(pts)
@@ -115,11 +187,13 @@ def _collinear_candidates(pts: FloatArray) -> tuple[IntArray, IntArray, IntArray
 
 
 def voronoi_edges(
-    pts_b: FloatArray, pairs_fn: PairsFn = delaunay_pairs, arrays_fn: ArraysFn | None = None
+    pts_b: FloatArray, pairs_fn: PairsFn = delaunay_pairs, arrays_fn: ArraysFn | None = None,
+    cache: DelaunayCache | None = None, repair: RepairFn | None = None,
 ) -> EdgeSet:
     """Candidate pairs of generators pts_b (N >= 2, 2) and their Voronoi edge extents.
-    pairs_fn, arrays_fn: `delaunay_pairs` and `edge_arrays` or their compiled twins."""
-    i, j, cand, degenerate = candidates(pts_b, pairs_fn)
+    pairs_fn, arrays_fn: `delaunay_pairs` and `edge_arrays` or their compiled twins; cache,
+    repair: see `candidates`."""
+    i, j, cand, degenerate = candidates(pts_b, pairs_fn, cache, repair)
     mid, nrm, tan, s_lo, s_hi, sep = (arrays_fn or edge_arrays)(pts_b, i, j, cand)
     return EdgeSet(i, j, mid, nrm, tan, s_lo, s_hi, sep, degenerate)
 

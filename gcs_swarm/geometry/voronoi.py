@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from gcs_swarm.geometry.clip import clean_ring, clip_rings
 from gcs_swarm.geometry.jit import general_edges, general_moments, small_moments
-from gcs_swarm.geometry.pairs import SMALL_N, EdgeSet
+from gcs_swarm.geometry.pairs import SMALL_N, DelaunayCache, EdgeSet
 from gcs_swarm.geometry.quadrature import Density, polygon_mass_centroid, ring_moments
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.small import SmallRegion, upper_pairs
@@ -78,11 +78,12 @@ def _as_positions(pos_m: ArrayLike) -> FloatArray:
     return pos
 
 
-def _edges_without_ties(region: PlanarRegion, pts_b: FloatArray) -> tuple[FloatArray, EdgeSet]:
+def _edges_without_ties(region: PlanarRegion, pts_b: FloatArray,
+                        cache: DelaunayCache | None) -> tuple[FloatArray, EdgeSet]:
     """Candidate edges of the generators, spreading coincident ones apart first if needed."""
     tol = tie_tol_m(region)
     for _ in range(4):
-        edges = general_edges(pts_b)
+        edges = general_edges(pts_b, cache)
         if not edges.degenerate and (len(edges.sep) == 0 or edges.sep.min() >= tol):
             return pts_b, edges
         pts_b, _ = break_ties(region, pts_b)
@@ -151,12 +152,15 @@ def partition_swarm(
     *,
     density: Density | None = None,
     want_cells: bool = True,
+    delaunay: DelaunayCache | None = None,
 ) -> Partition:
     """Whole-swarm fast path for the coordinator (S1-S4 for all vehicles at once).
 
     pos_m: (N, 3) world positions, metres. density: optional phi(q_b (K, 2)) -> (K,) positive
     weights over the plane of {B} (see `quadrature`). want_cells=False skips building the cell
     rings (the coordinator needs only masses and centroids; that is the fast path).
+    delaunay: the triangulation of the previous call of a sequence (a control loop's), to
+    repair rather than recompute (`pairs.DelaunayCache`; the same result).
     """
     pos = _as_positions(pos_m)
     n = len(pos)
@@ -177,7 +181,7 @@ def partition_swarm(
         flat_up, ij_up = upper_pairs(n)
         pairs = ij_up[edge_len.take(flat_up) > min_len]
     else:
-        pts_b, edges = _edges_without_ties(region, pts_b)
+        pts_b, edges = _edges_without_ties(region, pts_b, delaunay)
         mass, moment, shared = general_moments(poly, pts_b, edges, min_len)
         pairs = np.column_stack([edges.i[shared], edges.j[shared]])
     cells: list[FloatArray] = []
