@@ -13,6 +13,7 @@ summary.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -63,10 +64,23 @@ class StreamRequests:
             + [(f"interval {m} at {r:g} Hz", interval_command(m, r))
                for m, r in rates_hz.items()])
         self._by_id: dict[int, _VehicleRequests] = {}
+        #: what the last full pass saw: the fleet's finished-command count, and the earliest
+        #: REQUEST_MESSAGE to ask again (mission s)
+        self._finished_seen = -1
+        self._again_due_s = math.inf
 
     def poll(self, now_s: float) -> None:
-        """Start each connected vehicle's next request once its last one is answered."""
+        """Start each connected vehicle's next request once its last one is answered.
+
+        A request only moves on when a command finished, a vehicle connected or a repeat
+        came due; otherwise (most ticks) nothing is looked at."""
         fleet = self.fleet
+        commands = fleet.commands
+        if (commands.finished_count == self._finished_seen and now_s < self._again_due_s
+                and len(self._by_id) == len(fleet.vehicles)):
+            return
+        self._finished_seen = commands.finished_count  # a finish during this pass: look again
+        again_due_s = math.inf
         for sid, v in fleet.vehicles.items():
             if not v.connected:
                 continue
@@ -76,6 +90,8 @@ class StreamRequests:
             cur = state.current
             if cur is not None:
                 if not cur.done:
+                    if state.again:
+                        again_due_s = min(again_due_s, state.again[0][0])
                     continue
                 state.current = None
                 state.tries[cur.label] += 1
@@ -93,6 +109,9 @@ class StreamRequests:
             if state.queue:
                 label, spec = state.queue.pop(0)
                 state.current = fleet.command(sid, spec, label, now_s)
+            if state.again:
+                again_due_s = min(again_due_s, state.again[0][0])
+        self._again_due_s = again_due_s
 
     def done(self, sys_id: int) -> bool:
         """Every request of ``sys_id`` has its answer."""

@@ -132,6 +132,9 @@ class CommandSender:
         self.retries = retries
         self._pending: dict[tuple[int, int, int], Command] = {}
         self._finished: list[Command] = []
+        #: commands finished so far (a poller that waits on some of them looks again only
+        #: when this moved)
+        self.finished_count = 0
 
     @property
     def pending(self) -> list[Command]:
@@ -214,3 +217,4 @@ class CommandSender:
         cmd.result = result
         cmd.finished_s = now_s
         self._finished.append(cmd)
+        self.finished_count += 1

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from itertools import pairwise
 
 import pytest
 from fake_px4 import FakePx4, spawn_origin
@@ -220,3 +221,39 @@ def test_tlog_records_every_packet_in_and_out(tmp_path) -> None:
             senders.add(m.get_srcSystem())
     log.close()
     assert senders == {1, 2, 245}  # both vehicles and the coordinator itself
+
+
+class _DenyingPx4(FakePx4):
+    """Denies every REQUEST_MESSAGE (PX4 before it has a home) and logs when each came."""
+
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(*args, **kwargs)
+        self.requests: list[tuple[float, float]] = []  # (time s, message id asked for)
+
+    def _command(self, msg, now_s):  # type: ignore[override]
+        if msg.command == 512:
+            self.requests.append((now_s, msg.param1))
+            return 2  # DENIED
+        return super()._command(msg, now_s)
+
+
+def test_a_denied_request_message_is_asked_again_on_time_and_given_up() -> None:
+    """Between two tries of a denied REQUEST_MESSAGE nothing else may finish (the interval
+    requests are answered at once): the repeat still goes out REQUEST_AGAIN_S later, within
+    one control tick, and after REQUEST_TRIES tries the request ends as denied."""
+    from gcs_swarm.coordinator.streams import REQUEST_AGAIN_S, REQUEST_TRIES
+
+    mission, start = _mission(1)
+    session = CoordinatorSession(mission, config=PhaseConfig(connect_timeout_s=5.0))
+    v = _DenyingPx4(1, spawn_origin(ORIGIN, start[0]))
+    core = CoordinatorCore(session, [LinkSpec()])
+    dt = 0.05
+    run_core(core, {_path(0, 1): v}, 3.0 + REQUEST_TRIES * REQUEST_AGAIN_S, dt=dt)
+    for msg_id in (49.0, 242.0):
+        times = [t for t, m in v.requests if m == msg_id]
+        assert len(times) == REQUEST_TRIES
+        gaps = [b - a for a, b in pairwise(times)]
+        # asked again when due: the next tick at or after REQUEST_AGAIN_S (plus the other
+        # request's ACK, answered in the same tick)
+        assert all(REQUEST_AGAIN_S - 1e-9 <= g <= REQUEST_AGAIN_S + 2 * dt for g in gaps), gaps
+    assert "request 242: denied" in core.streams.summary()["1"]["failed"]
