@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from gcs_swarm.mavlink import FrameParser, Packer, SigningKey, TlogWriter
+from gcs_swarm.mavlink.codec import Packable
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 from gcs_swarm.mavlink.signing import SignatureVerifier
 from gcs_swarm.vehicles.proxy import CONSUMED_MESSAGE_IDS, HEARTBEAT, LOCAL_POSITION_NED
@@ -194,13 +195,13 @@ class CoordinatorCore:
             self.tlog.write(raw)
         return raw
 
-    def _queue(self, msgs: list[tuple[int, MAVLinkMessage]], now_s: float) -> None:
+    def _queue(self, msgs: list[tuple[int, Packable]], now_s: float) -> None:
         """Pack (target system id, message)s in one batch and route each to its vehicle's
         path; a message for a system id never heard is dropped and counted."""
         if not msgs:
             return
         route = self.paths.route
-        routed: list[tuple[Path, MAVLinkMessage]] = []
+        routed: list[tuple[Path, Packable]] = []
         for sid, msg in msgs:
             path = route(sid, now_s)
             if path is None:

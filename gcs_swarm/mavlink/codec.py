@@ -14,6 +14,10 @@ import time
 from collections import Counter
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
+from typing import TypeAlias
+
+import numpy as np
+import numpy.typing as npt
 
 from .dialect import MAVError, MAVLinkMessage, mavlink2
 from .signing import SignatureVerifier, SigningKey, signing_timestamp
@@ -425,7 +429,7 @@ class FastLayout:
     sender (tests/mavlink/test_codec.py compares them).
     """
 
-    __slots__ = ("cls", "crc_extra", "msg_id", "payload", "struct")
+    __slots__ = ("_dtype", "cls", "crc_extra", "msg_id", "payload", "struct")
 
     def __init__(self, cls: type[MAVLinkMessage]) -> None:
         if not 0 <= cls.id <= 0xFFFFFF:
@@ -453,6 +457,14 @@ class FastLayout:
         payload = namespace["payload"]
         assert callable(payload)
         self.payload: Callable[[MAVLinkMessage], bytes] = payload
+        self._dtype: np.dtype[np.void] | None = None
+
+    @property
+    def dtype(self) -> np.dtype[np.void]:
+        """`payload_dtype` of the message type (built on first use)."""
+        if self._dtype is None:
+            self._dtype = payload_dtype(self.cls)
+        return self._dtype
 
     def frame(self, payload: bytes, seq: int, sys_id: int, comp_id: int) -> bytes:
         """One unsigned MAVLink 2 packet around a full-length payload (truncated here)."""
@@ -466,6 +478,76 @@ class FastLayout:
 
 
 _CRC_LE = struct.Struct("<H")
+
+_NUMPY_TYPES = {"uint8_t": "u1", "int8_t": "i1", "uint16_t": "<u2", "int16_t": "<i2",
+                "uint32_t": "<u4", "int32_t": "<i4", "uint64_t": "<u8", "int64_t": "<i8",
+                "float": "<f4", "double": "<f8"}
+
+
+def payload_dtype(cls: type[MAVLinkMessage]) -> np.dtype[np.void]:
+    """The numpy structured dtype of ``cls``'s full-length MAVLink payload: its fields in wire
+    order, little-endian, packed (itemsize = the payload size), so that an array of it is N
+    payloads back to back. ValueError for a message with char[] fields."""
+    by_wire = sorted(range(len(cls.orders)), key=cls.orders.__getitem__)
+    fields: list[tuple[str, str] | tuple[str, str, tuple[int]]] = []
+    for w, k in enumerate(by_wire):
+        name, ctype, n = cls.fieldnames[k], cls.fieldtypes[k], cls.array_lengths[w]
+        if ctype not in _NUMPY_TYPES:
+            raise ValueError(f"{cls.msgname}.{name} is {ctype}: no fixed numpy layout")
+        fields.append((name, _NUMPY_TYPES[ctype], (n,)) if n else (name, _NUMPY_TYPES[ctype]))
+    dtype = np.dtype(fields)
+    if dtype.itemsize != cls.unpacker.size:
+        raise ValueError(f"{cls.msgname}: dtype of {dtype.itemsize} bytes, payload "
+                         f"{cls.unpacker.size}")
+    return dtype
+
+
+class PackedMessage:
+    """A message whose full-length payload is already packed (wire order), standing for the
+    pymavlink message of the same fields: what a batch encoder builds (a tick's setpoints as
+    one numpy array, `packed_messages`). `Packer` frames it as it frames `FAST_LAYOUTS` (the
+    same bytes as that message's); ``message()`` builds the pymavlink message itself (a
+    signing packer uses it)."""
+
+    __slots__ = ("layout", "payload")
+
+    def __init__(self, layout: FastLayout, payload: bytes) -> None:
+        self.layout = layout
+        self.payload = payload
+
+    def message(self) -> MAVLinkMessage:
+        """The pymavlink message with these fields."""
+        cls = self.layout.cls
+        values = cls.unpacker.unpack(self.payload)
+        fields: list[object] = []
+        for k in range(len(cls.fieldnames)):  # declared order
+            wire = cls.orders[k]
+            first = sum(cls.lengths[:wire])
+            n = cls.lengths[wire]
+            fields.append(values[first] if cls.array_lengths[wire] == 0
+                          else list(values[first:first + n]))
+        return cls(*fields)
+
+    def get_type(self) -> str:
+        """The message name, as pymavlink's ``get_type``."""
+        return str(self.layout.cls.msgname)
+
+    def __repr__(self) -> str:
+        return f"PackedMessage({self.get_type()}, {len(self.payload)} bytes)"
+
+
+def packed_messages(cls: type[MAVLinkMessage], rows: npt.NDArray[np.void]) -> list[PackedMessage]:
+    """One `PackedMessage` of ``cls`` per row of ``rows`` (an array of `payload_dtype(cls)`)."""
+    layout = FAST_LAYOUTS.get(cls) or FastLayout(cls)
+    if rows.dtype != layout.dtype:
+        raise ValueError(f"rows of {rows.dtype}, not {cls.msgname}'s payload")
+    buf = rows.tobytes()
+    size = rows.dtype.itemsize
+    return [PackedMessage(layout, buf[k:k + size]) for k in range(0, len(buf), size)]
+
+
+#: what `Packer` packs: a pymavlink message, or one already packed by a batch encoder
+Packable: TypeAlias = "MAVLinkMessage | PackedMessage"
 
 #: message types `Packer.pack` encodes itself when unsigned (the coordinator's setpoints)
 FAST_LAYOUTS: dict[type[MAVLinkMessage], FastLayout] = {
@@ -514,9 +596,17 @@ class Packer:
         """The underlying pymavlink object, for its ``*_encode`` message constructors."""
         return self._mav
 
-    def pack(self, msg: MAVLinkMessage) -> bytes:
+    def pack(self, msg: Packable) -> bytes:
         """Encode msg as the next packet of this sender (MAVLink 2, signed if configured)."""
         mav = self._mav
+        if isinstance(msg, PackedMessage):
+            if self._signed:
+                raw = msg.message().pack(mav)
+            else:
+                raw = msg.layout.frame(msg.payload, mav.seq, self.sys_id, self.comp_id)
+            mav.seq = (mav.seq + 1) & 0xFF
+            self.packets += 1
+            return raw
         layout = None if self._signed else FAST_LAYOUTS.get(type(msg))
         if layout is not None:
             raw = layout.frame(layout.payload(msg), mav.seq, self.sys_id, self.comp_id)
@@ -526,9 +616,10 @@ class Packer:
         self.packets += 1
         return raw
 
-    def pack_many(self, msgs: Sequence[MAVLinkMessage]) -> list[bytes]:
+    def pack_many(self, msgs: Sequence[Packable]) -> list[bytes]:
         """``[pack(m) for m in msgs]`` (the same bytes and sequence numbers), with the
-        unsigned framing of `FAST_LAYOUTS` inlined: a tick's setpoints in one call."""
+        unsigned framing of `FAST_LAYOUTS` and `PackedMessage` inlined: a tick's setpoints
+        in one call."""
         if self._signed:
             return [self.pack(m) for m in msgs]
         mav = self._mav
@@ -536,17 +627,21 @@ class Packer:
         layouts, h2, crc16, crc_le = FAST_LAYOUTS, _H2.pack, _crc16_update, _CRC_LE.pack
         out: list[bytes] = []
         for msg in msgs:
-            layout = layouts.get(type(msg))
-            if layout is None:
-                mav.seq = seq
-                out.append(msg.pack(mav))
+            if isinstance(msg, PackedMessage):
+                layout, payload = msg.layout, msg.payload
             else:
-                payload = layout.payload(msg)
-                body = payload.rstrip(b"\x00") or payload[:1]  # as FastLayout.frame
-                mid = layout.msg_id
-                packet = h2(_MAGIC_V2, len(body), 0, 0, seq, sys_id, comp_id, mid & 0xFFFF,
-                            mid >> 16) + body
-                out.append(packet + crc_le(crc16(packet[1:] + layout.crc_extra, 0xFFFF)))
+                fast = layouts.get(type(msg))
+                if fast is None:
+                    mav.seq = seq
+                    out.append(msg.pack(mav))
+                    seq = (seq + 1) & 0xFF
+                    continue
+                layout, payload = fast, fast.payload(msg)
+            body = payload.rstrip(b"\x00") or payload[:1]  # as FastLayout.frame
+            mid = layout.msg_id
+            packet = h2(_MAGIC_V2, len(body), 0, 0, seq, sys_id, comp_id, mid & 0xFFFF,
+                        mid >> 16) + body
+            out.append(packet + crc_le(crc16(packet[1:] + layout.crc_extra, 0xFFFF)))
             seq = (seq + 1) & 0xFF
         mav.seq = seq
         self.packets += len(out)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
+from gcs_swarm.mavlink.codec import Packable
 from gcs_swarm.mavlink.dialect import MAVLinkMessage
 from gcs_swarm.mission.domain import Origin
 
@@ -20,7 +21,8 @@ from .params import ParamRead, ParamReader
 from .proxy import HEARTBEAT, MAV_TYPE_GCS, FrameStack, VehicleProxy, refresh_enu
 
 COMMAND_ACK, PARAM_VALUE = 77, 22
-Outgoing = tuple[int, MAVLinkMessage]
+#: (target system id, message): a pymavlink message or a batch encoder's `PackedMessage`
+Outgoing = tuple[int, Packable]
 
 
 class Fleet:
@@ -111,7 +113,7 @@ class Fleet:
         """Queue any message for a vehicle (setpoints, message-interval requests)."""
         self._outbox.append((sys_id, msg))
 
-    def send_many(self, sys_ids: Iterable[int], msgs: Iterable[MAVLinkMessage]) -> None:
+    def send_many(self, sys_ids: Iterable[int], msgs: Iterable[Packable]) -> None:
         """Queue ``msgs[k]`` for ``sys_ids[k]`` (one setpoint per streamed vehicle)."""
         self._outbox.extend(zip(sys_ids, msgs, strict=True))
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gcs_swarm.mavlink.codec import message_builder
+from gcs_swarm.mavlink.codec import PackedMessage, packed_messages, payload_dtype
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 
 from .frames import VehicleFrame, quat_wxyz_from_rotmat
@@ -157,8 +157,8 @@ def encode_setpoint(
     )
 
 
-#: SET_POSITION_TARGET_LOCAL_NED(...) without pymavlink's constructor chain (equal objects)
-_build_position_target = message_builder(mavlink2.MAVLink_set_position_target_local_ned_message)
+_POSITION_TARGET = mavlink2.MAVLink_set_position_target_local_ned_message
+_POSITION_TARGET_ROW = payload_dtype(_POSITION_TARGET)
 
 
 def encode_ned_batch(
@@ -167,26 +167,28 @@ def encode_ned_batch(
     time_boot_ms: int,
     vel_ned_m_s: NDArray[np.float64],
     pos_ned_m: NDArray[np.float64] | None,
-) -> list[MAVLinkMessage]:
+) -> list[PackedMessage]:
     """SET_POSITION_TARGET_LOCAL_NED for many vehicles at once (the control tick's hot path):
     rows of ``vel_ned_m_s`` (N, 3) and, for position targets, ``pos_ned_m`` (N, 3) (rows with
     NaN position: velocity only), each already in its vehicle's NED; yaw is left to the
-    vehicle. ValueError for a non-finite velocity."""
+    vehicle. The payloads are packed as one numpy array (float32 fields rounded as struct
+    packs them: the bytes of the pymavlink messages of the same values). ValueError for a
+    non-finite velocity."""
     if not np.all(np.isfinite(vel_ned_m_s)):
         raise ValueError("non-finite velocity setpoint")
-    t_ms = int(time_boot_ms) & 0xFFFFFFFF
-    make = _build_position_target
-    vel = vel_ned_m_s.tolist()
-    pos = None if pos_ned_m is None else pos_ned_m.tolist()
-    out = []
-    for k, sid in enumerate(target_systems):
-        vn, ve, vd = vel[k]
-        if pos is None or math.isnan(pos[k][0]):
-            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED, MASK_VELOCITY,
-                            0.0, 0.0, 0.0, vn, ve, vd, 0.0, 0.0, 0.0, 0.0, 0.0))
-        else:
-            pn, pe, pd = pos[k]
-            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED,
-                            MASK_POSITION_VELOCITY, pn, pe, pd, vn, ve, vd, 0.0, 0.0, 0.0,
-                            0.0, 0.0))
-    return out
+    rows = np.zeros(len(target_systems), _POSITION_TARGET_ROW)
+    rows["time_boot_ms"] = int(time_boot_ms) & 0xFFFFFFFF
+    rows["target_system"] = target_systems
+    rows["target_component"] = target_component
+    rows["coordinate_frame"] = MAV_FRAME_LOCAL_NED
+    vel = np.asarray(vel_ned_m_s, dtype=np.float64).reshape(-1, 3)
+    rows["vx"], rows["vy"], rows["vz"] = vel[:, 0], vel[:, 1], vel[:, 2]
+    if pos_ned_m is None:
+        rows["type_mask"] = MASK_VELOCITY
+    else:
+        pos = np.asarray(pos_ned_m, dtype=np.float64).reshape(-1, 3)
+        target = ~np.isnan(pos[:, 0])
+        rows["type_mask"] = np.where(target, MASK_POSITION_VELOCITY, MASK_VELOCITY)
+        pos = np.where(target[:, None], pos, 0.0)  # velocity only: x, y, z zero
+        rows["x"], rows["y"], rows["z"] = pos[:, 0], pos[:, 1], pos[:, 2]
+    return packed_messages(_POSITION_TARGET, rows)

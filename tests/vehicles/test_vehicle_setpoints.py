@@ -7,14 +7,18 @@ import struct
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from vehicle_wire import wire
 
+from gcs_swarm.mavlink import Packer
 from gcs_swarm.mavlink.dialect import mavlink2
 from gcs_swarm.mission.domain import Origin
 from gcs_swarm.vehicles.frames import VehicleFrame
 from gcs_swarm.vehicles.params import ParamReader
 from gcs_swarm.vehicles.setpoints import (
     AttitudeThrust,
+    encode_ned_batch,
     encode_setpoint,
     position_velocity_setpoint,
     velocity_setpoint,
@@ -70,3 +74,77 @@ def test_param_reader_decodes_bytewise_ints_and_times_out() -> None:
     assert loss_t.value == 1.0 and act.value == 4.0
     resent = [m for t in (1.0, 2.0, 3.0) for m in reader.poll(t)]
     assert len(resent) == 2 and lost.timed_out and lost.value is None
+
+
+# --- the batch encoder: one numpy array of payloads, the bytes of pymavlink's messages ----
+
+_F32_EDGES = [0.0, -0.0, 1e-45, -1e-40, 1.0000001, 3.4e38, -3.4e38, 123456.789]
+_finite = st.one_of(st.sampled_from(_F32_EDGES),
+                    st.floats(-3.4e38, 3.4e38, allow_nan=False, allow_infinity=False))
+
+
+@st.composite
+def _batches(draw: st.DrawFn) -> tuple[list[int], int, int, np.ndarray, np.ndarray | None]:
+    n = draw(st.integers(1, 30))
+    ids = draw(st.lists(st.integers(0, 255), min_size=n, max_size=n))
+    vel = np.array(draw(st.lists(_finite, min_size=3 * n, max_size=3 * n))).reshape(n, 3)
+    pos = None
+    if draw(st.booleans()):
+        pos = np.array(draw(st.lists(_finite, min_size=3 * n, max_size=3 * n))).reshape(n, 3)
+        pos[np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))] = np.nan
+    return ids, draw(st.integers(0, 255)), draw(st.integers(0, 2**40)), vel, pos
+
+
+def _reference_messages(ids, comp, t_ms, vel, pos):
+    """What encode_ned_batch stands for: pymavlink's own messages, velocity-only rows (no
+    position, or a NaN one) with x, y, z zero."""
+    out = []
+    for k, sid in enumerate(ids):
+        target = pos is not None and not math.isnan(pos[k][0])
+        p = pos[k].tolist() if target else [0.0, 0.0, 0.0]
+        out.append(mavlink2.MAVLink_set_position_target_local_ned_message(
+            t_ms & 0xFFFFFFFF, sid, comp, 1, 0x0DC0 if target else 0x0DC7, *p,
+            *vel[k].tolist(), 0.0, 0.0, 0.0, 0.0, 0.0))
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(_batches(), st.integers(0, 255))
+def test_batch_setpoints_pack_to_pymavlinks_bytes(batch, seq0) -> None:
+    ids, comp, t_ms, vel, pos = batch
+    packed = encode_ned_batch(ids, comp, t_ms, vel, pos)
+    ref = _reference_messages(ids, comp, t_ms, vel, pos)
+    mav = mavlink2.MAVLink(None, srcSystem=245, srcComponent=190)
+    want = []
+    for k, m in enumerate(ref):
+        mav.seq = (seq0 + k) & 0xFF  # pymavlink's pack leaves the sequence to its sender
+        want.append(bytes(m.pack(mav)))
+    many = Packer(245, 190)
+    many.mav.seq = seq0
+    assert many.pack_many(packed) == want
+    one = Packer(245, 190)
+    one.mav.seq = seq0
+    assert [one.pack(m) for m in packed] == want
+    for got, m in zip(packed, ref, strict=True):  # the message it stands for, field by field
+        assert got.get_type() == m.get_type()
+        rebuilt = got.message()
+        for name in m.get_fieldnames():
+            want = getattr(m, name)  # floats travel as float32
+            np.testing.assert_array_equal(
+                getattr(rebuilt, name), np.float32(want) if isinstance(want, float) else want,
+                err_msg=name)
+
+
+def test_batch_setpoints_are_signed_like_the_messages_they_stand_for() -> None:
+    from gcs_swarm.mavlink import SigningKey
+
+    key = SigningKey.from_hex("5a" * 32)
+    vel = np.array([[1.5, -2.25, 0.125], [0.0, 0.0, -0.5]])
+    pos = np.array([[10.0, 20.0, -3.0], [np.nan, np.nan, np.nan]])
+    packed = encode_ned_batch([3, 4], 1, 777, vel, pos)
+    ref = _reference_messages([3, 4], 1, 777, vel, pos)
+    a = Packer(245, 190, signing_key=key, now_unix_s=1.7e9)
+    b = Packer(245, 190, signing_key=key, now_unix_s=1.7e9)
+    assert a.pack_many(packed) == [b.pack(m) for m in ref]
+    with pytest.raises(ValueError, match="non-finite"):
+        encode_ned_batch([3], 1, 0, np.array([[np.inf, 0.0, 0.0]]), None)
