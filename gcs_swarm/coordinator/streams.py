@@ -13,7 +13,7 @@ summary.
 
 from __future__ import annotations
 
-import math
+import heapq
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -64,25 +64,29 @@ class StreamRequests:
             + [(f"interval {m} at {r:g} Hz", interval_command(m, r))
                for m, r in rates_hz.items()])
         self._by_id: dict[int, _VehicleRequests] = {}
-        #: what the last full pass saw: the fleet's finished-command count, and the earliest
-        #: REQUEST_MESSAGE to ask again (mission s)
-        self._finished_seen = -1
-        self._again_due_s = math.inf
+        #: vehicles to look at in the next poll: those whose request finished, and when each
+        #: REQUEST_MESSAGE is due again (mission s, system id; a heap)
+        self._finished: set[int] = set()
+        self._due: list[tuple[float, int]] = []
 
     def poll(self, now_s: float) -> None:
         """Start each connected vehicle's next request once its last one is answered.
 
-        A request only moves on when a command finished, a vehicle connected or a repeat
-        came due; otherwise (most ticks) nothing is looked at."""
+        Only vehicles where something happened are looked at (a request finished, a repeat
+        came due, the vehicle is new): most ticks, none."""
         fleet = self.fleet
-        commands = fleet.commands
-        if (commands.finished_count == self._finished_seen and now_s < self._again_due_s
-                and len(self._by_id) == len(fleet.vehicles)):
+        vehicles = fleet.vehicles
+        touched = self._finished
+        if len(self._by_id) != len(vehicles):
+            touched.update(sid for sid in vehicles if sid not in self._by_id)
+        due = self._due
+        while due and due[0][0] <= now_s:
+            touched.add(heapq.heappop(due)[1])
+        if not touched:
             return
-        self._finished_seen = commands.finished_count  # a finish during this pass: look again
-        again_due_s = math.inf
-        for sid, v in fleet.vehicles.items():
-            if not v.connected:
+        self._finished = set()
+        for sid, v in vehicles.items():  # in fleet order, as the requests always went out
+            if sid not in touched or not v.connected:
                 continue
             state = self._by_id.get(sid)
             if state is None:
@@ -90,8 +94,6 @@ class StreamRequests:
             cur = state.current
             if cur is not None:
                 if not cur.done:
-                    if state.again:
-                        again_due_s = min(again_due_s, state.again[0][0])
                     continue
                 state.current = None
                 state.tries[cur.label] += 1
@@ -109,9 +111,12 @@ class StreamRequests:
             if state.queue:
                 label, spec = state.queue.pop(0)
                 state.current = fleet.command(sid, spec, label, now_s)
-            if state.again:
-                again_due_s = min(again_due_s, state.again[0][0])
-        self._again_due_s = again_due_s
+                state.current.on_done = self._on_done
+            if state.again and state.current is None:
+                heapq.heappush(due, (state.again[0][0], sid))
+
+    def _on_done(self, cmd: Command) -> None:
+        self._finished.add(cmd.target_system)
 
     def done(self, sys_id: int) -> bool:
         """Every request of ``sys_id`` has its answer."""

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
@@ -53,7 +54,7 @@ class Command:
     """One COMMAND_LONG to send, and its fate once it has been sent.
 
     ``result`` is None while pending; ``tries`` counts transmissions; ``finished_s`` is when
-    it got its final result (mission-clock s).
+    it got its final result (mission-clock s), when ``on_done`` is called.
     """
 
     target_system: int
@@ -66,6 +67,9 @@ class Command:
     progress: int | None = None
     sent_s: float | None = None
     finished_s: float | None = None
+    #: called with the command once it has its final result (whoever waits on it need not
+    #: poll ``done``)
+    on_done: Callable[[Command], None] | None = field(default=None, repr=False)
     _deadline_s: float = field(default=math.inf, repr=False)
 
     @classmethod
@@ -132,9 +136,6 @@ class CommandSender:
         self.retries = retries
         self._pending: dict[tuple[int, int, int], Command] = {}
         self._finished: list[Command] = []
-        #: commands finished so far (a poller that waits on some of them looks again only
-        #: when this moved)
-        self.finished_count = 0
 
     @property
     def pending(self) -> list[Command]:
@@ -217,4 +218,5 @@ class CommandSender:
         cmd.result = result
         cmd.finished_s = now_s
         self._finished.append(cmd)
-        self.finished_count += 1
+        if cmd.on_done is not None:
+            cmd.on_done(cmd)
