@@ -3,7 +3,9 @@
 kernels).
 
 Three kernels, each the same arithmetic as its numpy reference (which stays the reference
-they are tested against), in the same order wherever a discrete decision reads the result:
+they are tested against), in the same order wherever a discrete decision reads the result,
+and `repair_kernel` (no numpy twin: without numba Qhull runs every tick), which turns the
+last tick's Delaunay triangulation into this tick's (tested against Qhull's):
 
 - `pairs_kernel` = `pairs.delaunay_pairs`: Delaunay edges and their two constraints;
 - `edges_kernel` = the arrays of `pairs.edge_set`: bisector midpoint, normal, tangent,
@@ -541,37 +543,67 @@ def _in_circle(pts: FloatArray, a: int, b: int, c: int, d: int) -> bool:
     return det > _INCIRCLE_BOUND * perm
 
 
-def _repair_py(pts: FloatArray, simp: NDArray[np.intc], nb: NDArray[np.intc]) -> int:
-    """Make the triangulation (simp, nb) (T, 3) of an earlier position of the generators pts
-    (N, 2) a Delaunay triangulation of pts, in place: the number of edge flips it took, or -1
-    when it cannot (then simp and nb are garbage and Qhull must triangulate afresh).
+def _drop_triangle(simp: NDArray[np.intc], nb: NDArray[np.intc], ntri: int, t: int,
+                   he_t: IntArray) -> int:
+    """Remove triangle t (no neighbour refers to it any more) by moving the last one into
+    its slot; ``he_t`` (hull edge -> triangle) follows the move. Returns the new count."""
+    last = ntri - 1
+    if t != last:
+        for r in range(3):
+            simp[t, r] = simp[last, r]
+            nb[t, r] = nb[last, r]
+        for r in range(3):
+            u = nb[t, r]
+            if u >= 0:
+                for q in range(3):
+                    if nb[u, q] == last:
+                        nb[u, q] = t
+            else:
+                he_t[simp[t, (r + 1) % 3]] = t
+    return last
+
+
+def _repair_py(pts: FloatArray, simp: NDArray[np.intc], nb: NDArray[np.intc],
+               ntri: int) -> tuple[int, int]:
+    """Make the triangulation (simp, nb)[:ntri] of an earlier position of the generators pts
+    (N, 2) a Delaunay triangulation of pts, in place: (edge flips it took, triangles now), or
+    (-1, 0) when it cannot (then simp and nb are garbage and Qhull must triangulate afresh).
+    simp and nb have room for 2 N triangles (a triangulation of N points has fewer).
 
     simp: counter-clockwise triangles; nb[t, k]: the triangle across the side opposite
-    simp[t, k] (-1: on the hull), as Qhull gives them. The triangulation is still valid when
-    every triangle is still counter-clockwise and its boundary still a convex polygon turning
-    once, each beyond rounding (a boundary vertex exactly on the line of its neighbours,
-    between them, counts as convex: Qhull keeps it on the hull too). Then it covers the
-    convex hull exactly once: a map of a disk whose triangles all keep their orientation and
-    whose boundary winds once around each inside point covers that point once. Lawson's
-    flips then turn any triangulation of the points into a Delaunay one: an edge whose far
-    vertex lies inside the circumcircle of the near triangle is replaced by the other
-    diagonal of the (then convex) quadrilateral, and the four edges around it are checked
-    again. A near-cocircular quadrilateral (sign of the incircle test within rounding) keeps
-    its diagonal: both are Delaunay there, the Voronoi
-    edge between them has no length.
+    simp[t, k] (-1: on the hull), as Qhull gives them. First the hull follows the points: a
+    hull triangle whose apex has crossed its hull edge is dropped (the apex joins the hull),
+    and a hull vertex that has fallen inside the line of its neighbours gets the triangle
+    that closes the gap (it leaves the hull). The triangulation is then still valid if every
+    triangle is counter-clockwise and its boundary a convex polygon turning once, each
+    beyond rounding (a boundary vertex exactly on the line of its neighbours, between them,
+    counts as convex: Qhull keeps it on the hull too). Then it covers the convex hull exactly
+    once: a map of a disk whose triangles all keep their orientation and whose boundary winds
+    once around each inside point covers that point once. Lawson's flips then turn any
+    triangulation of the points into a Delaunay one: an edge whose far vertex lies inside
+    the circumcircle of the near triangle is replaced by the other diagonal of the (then
+    convex) quadrilateral, and the four edges around it are checked again. A near-cocircular
+    quadrilateral (sign of the incircle test within rounding) keeps its diagonal: both are
+    Delaunay there, the Voronoi edge between them has no length.
     """
-    ntri = simp.shape[0]
-    for t in range(ntri):
-        if not _ccw(pts, simp[t, 0], simp[t, 1], simp[t, 2]):
-            return -1
-    # the hull: next_v[a] = b for each boundary side a -> b (the triangle on its left)
     n = pts.shape[0]
+    cap = simp.shape[0]
+    # the hull: next_v[a] = b for each boundary side a -> b (its triangle he_t[a] on the
+    # left, the side opposite simp[he_t[a], he_k[a]]); -1 off the hull
     next_v = np.full(n, -1, dtype=np.intp)
+    prev_v = np.full(n, -1, dtype=np.intp)
+    he_t = np.full(n, -1, dtype=np.intp)
     n_hull = 0
     for t in range(ntri):
         for k in range(3):
             if nb[t, k] < 0:
-                next_v[simp[t, (k + 1) % 3]] = simp[t, (k + 2) % 3]
+                a = simp[t, (k + 1) % 3]
+                b = simp[t, (k + 2) % 3]
+                if next_v[a] >= 0 or prev_v[b] >= 0:
+                    return -1, 0
+                next_v[a] = b
+                prev_v[b] = a
+                he_t[a] = t
                 n_hull += 1
     start = -1
     for v in range(n):
@@ -579,30 +611,100 @@ def _repair_py(pts: FloatArray, simp: NDArray[np.intc], nb: NDArray[np.intc]) ->
             start = v
             break
     if start < 0:
-        return -1
+        return -1, 0
+    # the hull follows the points (each fix is local; a bounded number of passes)
+    for _ in range(n):
+        changed = False
+        a = start
+        for _ in range(n_hull):
+            b = next_v[a]
+            t = he_t[a]
+            k = 0
+            while k < 3 and not (nb[t, k] < 0 and simp[t, (k + 1) % 3] == a):
+                k += 1
+            if k == 3:
+                return -1, 0
+            d = simp[t, k]
+            if next_v[d] < 0 and _ccw(pts, a, d, b):
+                # d crossed the hull edge a -> b: drop t, the hull runs a -> d -> b
+                x_da = nb[t, (k + 2) % 3]
+                y_bd = nb[t, (k + 1) % 3]
+                if x_da < 0 or y_bd < 0:
+                    return -1, 0
+                for q in range(3):
+                    if nb[x_da, q] == t:
+                        nb[x_da, q] = -1
+                    if nb[y_bd, q] == t:
+                        nb[y_bd, q] = -1
+                next_v[a] = d
+                prev_v[d] = a
+                next_v[d] = b
+                prev_v[b] = d
+                he_t[a] = x_da
+                he_t[d] = y_bd
+                ntri = _drop_triangle(simp, nb, ntri, t, he_t)
+                n_hull += 1
+                changed = True
+                break
+            c = next_v[b]
+            if _ccw(pts, a, c, b):
+                # b fell inside the line a -> c: the triangle (a, c, b) closes the gap
+                if ntri == cap or n_hull <= 3:
+                    return -1, 0
+                t_bc = he_t[b]
+                u = ntri
+                ntri += 1
+                simp[u, 0] = a
+                simp[u, 1] = c
+                simp[u, 2] = b
+                nb[u, 0] = t_bc
+                nb[u, 1] = t
+                nb[u, 2] = -1
+                for q in range(3):
+                    if nb[t, q] < 0 and simp[t, (q + 1) % 3] == a:
+                        nb[t, q] = u
+                    if nb[t_bc, q] < 0 and simp[t_bc, (q + 1) % 3] == b:
+                        nb[t_bc, q] = u
+                next_v[a] = c
+                prev_v[c] = a
+                next_v[b] = -1
+                prev_v[b] = -1
+                he_t[a] = u
+                he_t[b] = -1
+                if start == b:
+                    start = a
+                n_hull -= 1
+                changed = True
+                break
+            a = b
+        if not changed:
+            break
+    for t in range(ntri):
+        if not _ccw(pts, simp[t, 0], simp[t, 1], simp[t, 2]):
+            return -1, 0
     turning = 0.0
     a = start
     b = next_v[a]
     for _ in range(n_hull):
         c = next_v[b]
         if c < 0:
-            return -1
+            return -1, 0
         ux = pts[b, 0] - pts[a, 0]
         uy = pts[b, 1] - pts[a, 1]
         vx = pts[c, 0] - pts[b, 0]
         vy = pts[c, 1] - pts[b, 1]
         if not _ccw(pts, a, b, c) and not _straight(pts, a, b, c, ux * vx + uy * vy):
-            return -1
+            return -1, 0
         turning += np.arctan2(ux * vy - uy * vx, ux * vx + uy * vy)
         a = b
         b = c
     if a != start or turning > 3.0 * np.pi:  # not one cycle, or wound more than once
-        return -1
+        return -1, 0
     # Lawson's flips; stack of (triangle, side) to check
     max_flips = 4 * ntri + 16
-    cap = 3 * ntri + 4 * max_flips
-    st_t = np.empty(cap, dtype=np.intp)
-    st_k = np.empty(cap, dtype=np.intp)
+    cap_st = 3 * ntri + 4 * max_flips
+    st_t = np.empty(cap_st, dtype=np.intp)
+    st_k = np.empty(cap_st, dtype=np.intp)
     top = 0
     for t in range(ntri):
         for k in range(3):
@@ -625,12 +727,12 @@ def _repair_py(pts: FloatArray, simp: NDArray[np.intc], nb: NDArray[np.intc]) ->
         while m < 3 and nb[u, m] != t:
             m += 1
         if m == 3:
-            return -1
+            return -1, 0
         d = simp[u, m]
         if not _in_circle(pts, c, a, b, d):
             continue
         if flips == max_flips or not (_ccw(pts, c, a, d) and _ccw(pts, d, b, c)):
-            return -1
+            return -1, 0
         x_bc = nb[t, (k + 1) % 3]
         x_ca = nb[t, (k + 2) % 3]
         y_ad = nb[u, (m + 1) % 3]
@@ -666,8 +768,7 @@ def _repair_py(pts: FloatArray, simp: NDArray[np.intc], nb: NDArray[np.intc]) ->
         st_t[top + 3] = u
         st_k[top + 3] = 2
         top += 4
-    return flips
-
+    return flips, ntri
 
 pairs_kernel = njit_cached(_pairs_py)
 edges_kernel = njit_cached(_edges_py)
@@ -677,4 +778,5 @@ moments_kernel = njit_cached(_moments_py)
 _ccw = njit_cached(_ccw)
 _straight = njit_cached(_straight)
 _in_circle = njit_cached(_in_circle)
+_drop_triangle = njit_cached(_drop_triangle)
 repair_kernel = njit_cached(_repair_py)

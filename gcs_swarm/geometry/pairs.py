@@ -7,10 +7,11 @@ neighbours of the unbounded diagram (extra pairs are harmless: their edge comes 
 - n <= SMALL_N: all pairs, every generator a constraint (exact for any input, also collinear).
 - otherwise: Delaunay edges (scipy/Qhull); constraints are the two opposite vertices, so the
   edge ends at the two circumcentres (paper Remark 2). Given a `DelaunayCache` (the
-  coordinator's, tick after tick) the last triangulation is repaired by edge flips when it is
-  still a triangulation of the moved generators (the compiled `repair_kernel`), Qhull only
-  runs when it is not: the same Delaunay triangulation wherever it is unique, so the same
-  pairs in the same canonical order.
+  coordinator's, tick after tick) the last triangulation is repaired (the compiled
+  `repair_kernel`: hull triangles dropped or added where points moved on or off the hull,
+  then edge flips) when it still triangulates the moved generators; Qhull runs only when it
+  does not. The same Delaunay triangulation wherever it is unique, so the same pairs in the
+  same canonical order.
 - collinear input (Qhull refuses it): pairs of generators up to 3 apart along the line, with
   the generators up to 4 further on each side as constraints.
 """
@@ -88,9 +89,9 @@ def delaunay_pairs(
     return lo[order], hi[order], cand[order]
 
 
-#: repair(pts (N, 2), simplices (T, 3), neighbors (T, 3)) -> flips, or -1: see
-#: `_general_nb._repair_py` (arrays changed in place)
-RepairFn = Callable[[FloatArray, NDArray[np.intc], NDArray[np.intc]], int]
+#: repair(pts (N, 2), simplices, neighbors (>= 2 N, 3), triangles) -> (flips or -1,
+#: triangles): see `_general_nb._repair_py` (arrays changed in place)
+RepairFn = Callable[[FloatArray, NDArray[np.intc], NDArray[np.intc], int], tuple[int, int]]
 
 
 class DelaunayCache:
@@ -98,13 +99,15 @@ class DelaunayCache:
     tick after tick), for `candidates` to repair instead of triangulating afresh.
 
     Holds Qhull's simplices (counter-clockwise) and neighbours of the last call, as repaired
-    since; kept only when Qhull dropped no point. Counters: ``repaired`` (calls served by the
-    repair), ``rebuilt`` (Qhull ran), ``flips`` (edge flips of the repairs).
+    since (in buffers of 2 N rows: a repair may add hull triangles); kept only when Qhull
+    dropped no point. Counters: ``repaired`` (calls served by the repair), ``rebuilt`` (Qhull
+    ran), ``flips`` (edge flips of the repairs).
     """
 
     def __init__(self) -> None:
-        self._simp: NDArray[np.intc] | None = None
-        self._nbr: NDArray[np.intc] | None = None
+        self._simp = np.empty((0, 3), dtype=np.intc)
+        self._nbr = np.empty((0, 3), dtype=np.intc)
+        self._ntri = 0
         self._n = 0
         self.repaired = 0
         self.rebuilt = 0
@@ -114,17 +117,17 @@ class DelaunayCache:
                     ) -> tuple[NDArray[np.intc], NDArray[np.intc], bool] | None:
         """(simplices, neighbors, Qhull dropped coincident points) of a Delaunay
         triangulation of pts (N > 2, 2), or None for collinear input. ``repair``: the
-        repair kernel (None: Qhull every time). The arrays returned are the cache's own,
-        read-only to the caller until the next call."""
-        simp, nbr = self._simp, self._nbr
-        if repair is not None and simp is not None and nbr is not None and self._n == len(pts):
-            flips = repair(pts, simp, nbr)
+        repair kernel (None: Qhull every time). The arrays returned are views of the cache's
+        own, read-only to the caller until the next call."""
+        if repair is not None and self._ntri and self._n == len(pts):
+            flips, ntri = repair(pts, self._simp, self._nbr, self._ntri)
             if flips >= 0:
                 self.repaired += 1
                 self.flips += flips
-                return simp, nbr, False
+                self._ntri = ntri
+                return self._simp[:ntri], self._nbr[:ntri], False
         self.rebuilt += 1
-        self._simp = self._nbr = None
+        self._ntri = 0
         tri = delaunay(pts)
         if tri is None:
             return None
@@ -138,7 +141,12 @@ class DelaunayCache:
             simp[cw] = simp[cw][:, [0, 2, 1]]
             nbr[cw] = nbr[cw][:, [0, 2, 1]]
         if not degenerate:
-            self._simp, self._nbr, self._n = simp, nbr, len(pts)
+            ntri, n = len(simp), len(pts)
+            if len(self._simp) < 2 * n:
+                self._simp = np.empty((2 * n, 3), dtype=np.intc)
+                self._nbr = np.empty((2 * n, 3), dtype=np.intc)
+            self._simp[:ntri], self._nbr[:ntri] = simp, nbr
+            self._ntri, self._n = ntri, n
         return simp, nbr, degenerate
 
 

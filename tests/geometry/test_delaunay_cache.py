@@ -71,8 +71,9 @@ def test_repaired_triangulation_gives_the_fresh_partition_exactly(nb, region, n,
 
 def test_a_drifting_grid_is_served_by_the_repair(nb):
     """The benchmark's formation (a 2 m grid, exact rows: collinear hull sides, cocircular
-    squares broken by a small sway): most ticks repair the last triangulation (a handful of
-    flips), Qhull runs only when the hull changes; every tick equals the fresh partition."""
+    squares broken by a small sway that moves points on and off the hull): the ticks repair
+    the last triangulation (flips, hull triangles dropped and added), Qhull runs on the first
+    only; every tick equals the fresh partition."""
     n, side = 100, 10
     region = PlanarRegion(np.array([[0, 0, 2], [20, 0, 2], [20, 20, 2], [0, 20, 2]], float))
     k = np.arange(n)
@@ -83,7 +84,7 @@ def test_a_drifting_grid_is_served_by_the_repair(nb):
         pos[:, 0] += 0.01 * np.sin(0.02 * tick + k)
         _assert_identical(partition_swarm(region, pos, want_cells=False, delaunay=cache),
                           partition_swarm(region, pos, want_cells=False))
-    assert cache.repaired > cache.rebuilt
+    assert cache.rebuilt == 1 and cache.repaired == 199
     assert cache.flips > 0
 
 
@@ -107,11 +108,11 @@ def test_repair_kernel_ends_delaunay_or_refuses(nb, n, seed, step):
     after = np.ascontiguousarray(before + rng.normal(0.0, step, before.shape))
     cache = DelaunayCache()
     cache.triangulate(before, None)
-    assert cache._simp is not None and cache._nbr is not None
     simp, nbr = cache._simp.copy(), cache._nbr.copy()
-    flips = nb.repair_kernel(after, simp, nbr)
+    flips, ntri = nb.repair_kernel(after, simp, nbr, cache._ntri)
     if flips < 0:
         return
+    simp, nbr = simp[:ntri], nbr[:ntri]
     pairs = {(min(a, b), max(a, b)) for s in simp
              for a, b in ((s[0], s[1]), (s[1], s[2]), (s[2], s[0]))}
     assert pairs == _fresh_pairs(after)
@@ -127,18 +128,42 @@ def test_repair_kernel_ends_delaunay_or_refuses(nb, n, seed, step):
                 assert set(simp[u]) & set(s) == set(s) - {s[k]}
 
 
-def test_repair_refuses_what_the_old_triangulation_no_longer_triangulates(nb):
-    pts = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [2.0, 2.0], [1.0, 3.0]])
+_SQUARE = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [2.0, 2.0], [1.0, 3.0],
+                    [2.0, -0.5]])
+
+
+def _repair(nb, before: np.ndarray, after: np.ndarray
+            ) -> tuple[set[tuple[int, int]], int] | None:
+    """The edges of the repaired triangulation and how many triangles it gained (None: the
+    kernel refused)."""
     cache = DelaunayCache()
-    cache.triangulate(pts, None)
-    simp, nbr = cache._simp, cache._nbr
-    outside = pts.copy()
-    outside[4] = [2.0, -1.0]  # an inner point leaves the hull: its triangles invert
-    assert nb.repair_kernel(outside, simp.copy(), nbr.copy()) == -1
-    inside = pts.copy()
-    inside[1] = [3.0, 3.5]  # a hull corner moves in: the boundary is no longer convex
-    assert nb.repair_kernel(inside, simp.copy(), nbr.copy()) == -1
-    assert nb.repair_kernel(np.ascontiguousarray(pts), simp.copy(), nbr.copy()) == 0
+    cache.triangulate(before, None)
+    simp, nbr = cache._simp.copy(), cache._nbr.copy()
+    flips, ntri = nb.repair_kernel(np.ascontiguousarray(after), simp, nbr, cache._ntri)
+    if flips < 0:
+        return None
+    return {(min(a, b), max(a, b)) for s in simp[:ntri]
+            for a, b in ((s[0], s[1]), (s[1], s[2]), (s[2], s[0]))}, ntri - cache._ntri
+
+
+@pytest.mark.parametrize(("vertex", "to", "gained", "what"), [
+    (5, (1.0, 4.5), -1, "an inner point crosses a hull edge: its hull triangle goes"),
+    (6, (2.0, 0.3), 1, "a hull vertex falls inside its neighbours' line: a triangle closes it"),
+    (6, (2.0, -0.01), 0, "a hull vertex just keeps its place on the hull"),
+])
+def test_repair_follows_the_hull(nb, vertex, to, gained, what):
+    after = _SQUARE.copy()
+    after[vertex] = to
+    assert _repair(nb, _SQUARE, after) == (_fresh_pairs(after), gained), what
+
+
+@pytest.mark.parametrize(("vertex", "to"), [(5, (3.0, 1.0)), (1, (1.5, 2.5)), (4, (0.5, 3.9))])
+def test_repair_refuses_what_the_old_triangulation_no_longer_triangulates(nb, vertex, to):
+    """A point that passes another one inverts triangles no flip can mend: Qhull instead."""
+    after = _SQUARE.copy()
+    after[vertex] = to
+    assert _repair(nb, _SQUARE, after) is None
+    assert _repair(nb, _SQUARE, _SQUARE) == (_fresh_pairs(_SQUARE), 0)
 
 
 @settings(max_examples=100, deadline=None)
