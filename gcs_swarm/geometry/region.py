@@ -216,34 +216,47 @@ class PlanarRegion:
         rows = np.arange(len(q))
         return foot[rows, k], np.sqrt(d2[rows, k])
 
-    def contains_b(self, pts_b: ArrayLike) -> NDArray[np.bool_]:
-        """(N,) bool: which {B} points (N, 2) lie in the closed region (boundary within 1e-12 of
-        the region's size counts as inside)."""
-        q = np.atleast_2d(np.asarray(pts_b, dtype=np.float64))[:, :2]
+    def _crossings_odd(self, q: FloatArray) -> NDArray[np.bool_]:
+        """(N,) bool: a ray from each {B} point q (N, 2) towards +x crosses the outline an odd
+        number of times (even-odd rule; the boundary itself is left to the caller)."""
         v0 = self.polygon_b
         v1 = np.roll(v0, -1, axis=0)
         y = q[:, 1:2]
         straddle = (v0[None, :, 1] > y) != (v1[None, :, 1] > y)
         with np.errstate(divide="ignore", invalid="ignore"):
             x_cross = v0[:, 0] + (y - v0[:, 1]) * (v1[:, 0] - v0[:, 0]) / (v1[:, 1] - v0[:, 1])
-        inside = np.sum(straddle & (q[:, 0:1] < x_cross), axis=1) % 2 == 1
+        odd: NDArray[np.bool_] = np.sum(straddle & (q[:, 0:1] < x_cross), axis=1) % 2 == 1
+        return odd
+
+    def contains_b(self, pts_b: ArrayLike) -> NDArray[np.bool_]:
+        """(N,) bool: which {B} points (N, 2) lie in the closed region (boundary within 1e-12 of
+        the region's size counts as inside)."""
+        q = np.atleast_2d(np.asarray(pts_b, dtype=np.float64))[:, :2]
         _, dist = self._closest_on_boundary(q)
-        result: NDArray[np.bool_] = inside | (dist <= 1e-12 * self.scale_m)
+        result: NDArray[np.bool_] = self._crossings_odd(q) | (dist <= 1e-12 * self.scale_m)
         return result
 
     def nearest_point_b(self, pts_b: ArrayLike) -> FloatArray:
         """(N, 2): the closest point of the (closed) region to each {B} point (itself if inside)."""
         q = np.atleast_2d(np.asarray(pts_b, dtype=np.float64))[:, :2]
-        foot, _ = self._closest_on_boundary(q)
-        inside = self.contains_b(q)
+        foot, dist = self._closest_on_boundary(q)  # once: `contains_b` would find it again
+        inside = self._crossings_odd(q) | (dist <= 1e-12 * self.scale_m)
         return np.where(inside[:, None], q, foot)
 
     def translated(self, offset_m: ArrayLike) -> PlanarRegion:
         """The same region moved rigidly by offset_m (3,) metres (same {B} axes and outline)."""
         off = np.asarray(offset_m, dtype=np.float64).reshape(3)
         obj = PlanarRegion.__new__(PlanarRegion)
-        obj._init_parts(
-            self.vertices_m + off, self.polygon_b, self._rot, self._origin + off, self.area_m2,
-            self.outline_cache,
-        )
+        # what depends on the outline and the axes only (read-only arrays, the partition's
+        # outline cache) is shared; F(t) is translated every control tick
+        obj.__dict__.update(self.__dict__)
+        origin = self._origin + off
+        obj._origin = _readonly(origin)
+        obj.vertices_m = _readonly(self.vertices_m + off)
+        T = self.T_world_from_b.copy()
+        T[:3, 3] = origin
+        Ti = self.T_b_from_world.copy()
+        Ti[:3, 3] = -self._rot.T @ origin
+        obj.T_world_from_b = _readonly(T)
+        obj.T_b_from_world = _readonly(Ti)
         return obj

@@ -80,6 +80,30 @@ def test_translated_moves_the_frame_and_keeps_the_outline():
     np.testing.assert_allclose(region.project_b([[0, 4, 5]]), [[4, 5]])
 
 
+@settings(max_examples=100, deadline=None)
+@given(regions(), st.integers(0, 2**32 - 1))
+def test_translated_shares_the_outline_and_equals_a_region_built_at_the_new_place(region,
+                                                                                  seed):
+    """translated copies what only depends on the outline and axes and recomputes the rest:
+    every attribute has the bits of the region built from the moved origin and vertices with
+    the same axes and outline (what it used to build every tick)."""
+    off = np.random.default_rng(seed).uniform(-100.0, 100.0, 3)
+    moved = region.translated(off)
+    built = PlanarRegion.__new__(PlanarRegion)
+    built._init_parts(region.vertices_m + off, region.polygon_b, region._rot,
+                      region._origin + off, region.area_m2, region.outline_cache)
+    assert vars(moved).keys() == vars(built).keys()
+    for name, value in vars(built).items():
+        got = getattr(moved, name)
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(got, value, err_msg=name)
+            assert not got.flags.writeable or name.startswith("_edge"), name
+        else:
+            assert got == value or got is value, name
+    assert moved.outline_cache is region.outline_cache
+    np.testing.assert_array_equal(region.vertices_m + off, moved.vertices_m)
+
+
 def test_contains_and_nearest_point_on_the_u_shape():
     region = PlanarRegion(place(U_SHAPE_B, np.eye(3), np.zeros(3)))
     pts = np.array([[5, 2], [5, 7], [1, 9], [12, 5], [2.5, 7]])
