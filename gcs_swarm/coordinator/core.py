@@ -31,6 +31,9 @@ from .session import GCS_COMPONENT_ID, GCS_SYSTEM_ID, CoordinatorSession
 from .streams import StreamRequests
 
 COMMAND_ACK, PARAM_VALUE = 77, 22
+#: LOCAL_POSITION_NED's payload, wire order = declared order: time_boot_ms, x, y, z, vx, vy, vz
+_LPN = mavlink2.MAVLink_local_position_ned_message.unpacker
+assert list(mavlink2.MAVLink_local_position_ned_message.orders) == list(range(7))
 #: what the coordinator decodes; everything else is checked, counted and logged raw
 WANTED_IDS = CONSUMED_MESSAGE_IDS | {COMMAND_ACK, PARAM_VALUE, SIM_LOCKSTEP_STATUS}
 #: telemetry streams requested from each vehicle (message id -> rate Hz; 0 = switch off a
@@ -102,7 +105,16 @@ class CoordinatorCore:
         """Everything one datagram (or stream chunk) of link ``path[0]`` carries."""
         link = path[0]
         parser = self.parsers[link]
-        frames = parser.feed(data) if self.links[link].stream else parser.feed_datagram(data)
+        if self.links[link].stream:
+            frames = parser.feed(data)
+        else:
+            # most datagrams are one vehicle's LOCAL_POSITION_NED: its seven numbers go
+            # straight to the vehicle, without a message object (the same checks first)
+            lpn = parser.datagram_fields(data, LOCAL_POSITION_NED, _LPN)
+            if lpn is not None:
+                self._local_position(data, path, now_s, *lpn)
+                return
+            frames = parser.feed_datagram(data)
         if not frames:
             return
         tlog, paths, session = self.tlog, self.paths, self.session
@@ -131,6 +143,22 @@ class CoordinatorCore:
                     and sys_id in vehicles):
                 self._on_vehicle_time(sys_id, msg.time_boot_ms)
             session.handle(msg, now_s)
+
+    def _local_position(self, raw: bytes, path: Path, now_s: float, sys_id: int, comp_id: int,
+                        values: tuple[object, ...]) -> None:
+        """A LOCAL_POSITION_NED datagram, as the loop of `receive_datagram` handles it."""
+        if self.tlog is not None:
+            self.tlog.write(raw)
+        if sys_id == GCS_SYSTEM_ID:
+            return
+        self.paths.heard(sys_id, path, now_s)
+        proxy = self.session.fleet.vehicles.get(sys_id)
+        if proxy is None:
+            return  # only an autopilot HEARTBEAT makes a vehicle known
+        t_ms, x, y, z, vx, vy, vz = values
+        if self._on_vehicle_time is not None:
+            self._on_vehicle_time(sys_id, t_ms)  # type: ignore[arg-type]
+        proxy.on_local_position(t_ms, x, y, z, vx, vy, vz, now_s)  # type: ignore[arg-type]
 
     # -- time ----------------------------------------------------------------------------
 

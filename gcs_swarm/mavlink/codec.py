@@ -29,6 +29,7 @@ _MAGIC_V1 = 0xFE
 _HEADER_V2 = 10
 _HEADER_V1 = 6
 _SIG_LEN = 13
+_ZEROS = bytes(256)
 _CRC_EXTRA: dict[int, bytes] = {
     mid: bytes((cls.crc_extra,)) for mid, cls in mavlink2.mavlink_map.items()
 }
@@ -154,6 +155,33 @@ class FrameParser:
         if used < len(data):
             self.stats.junk_bytes += len(data) - used
         return out
+
+    def datagram_fields(self, data: bytes, msg_id: int, unpack: struct.Struct
+                        ) -> tuple[int, int, tuple[object, ...]] | None:
+        """The usual datagram (one unsigned MAVLink 2 packet, unsigned link) of a wanted
+        ``msg_id``, without a message object: (system id, component id, the payload's values
+        in wire order by ``unpack``, the message's own payload struct). Counted as a decoded
+        frame. None for anything else (the datagram is left for `feed_datagram`)."""
+        n = len(data)
+        if (n < _HEADER_V2 + 2 or data[0] != _MAGIC_V2 or data[2] != 0 or data[7] != (msg_id & 0xFF)
+                or data[8] != ((msg_id >> 8) & 0xFF) or data[9] != (msg_id >> 16)):
+            return None
+        plen = data[1]
+        wanted = self._wanted
+        if (n != plen + _HEADER_V2 + 2 or self._verifier is not None
+                or (wanted is not None and msg_id not in wanted)):
+            return None
+        end = _HEADER_V2 + plen
+        crc = _crc16_update(_CRC_EXTRA[msg_id], _crc16_update(data[1:end], 0xFFFF))
+        if crc != data[end] | (data[end + 1] << 8):
+            return None
+        size = unpack.size
+        values = (unpack.unpack(data[_HEADER_V2:end] + _ZEROS[: size - plen]) if plen < size
+                  else unpack.unpack_from(data, _HEADER_V2))
+        stats = self.stats
+        stats.frames += 1
+        stats.decoded += 1
+        return data[5], data[6], values
 
     def feed(self, data: bytes | bytearray) -> list[Frame]:
         """Append bytes from a stream and return every complete frame they finish."""

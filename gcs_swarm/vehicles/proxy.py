@@ -135,12 +135,8 @@ class VehicleProxy:
             return
         msg_id = header.msgId
         if msg_id == LOCAL_POSITION_NED:
-            # the hot path (30-50 Hz per vehicle): store the floats, build arrays on use
-            self._local_ned = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz)
-            self._pos_ned_cache = self._vel_ned_cache = None
-            self._pos_enu_cache = self._vel_enu_cache = None
-            self.position_time_s = now_s
-            self.position_boot_ms = int(msg.time_boot_ms)
+            self.on_local_position(msg.time_boot_ms, msg.x, msg.y, msg.z, msg.vx, msg.vy,
+                                   msg.vz, now_s)
         elif msg_id == HEARTBEAT:
             if header.srcComponent != self.component_id or msg.type == MAV_TYPE_GCS:
                 return  # only the autopilot's heartbeat carries mode/armed (MAVSDK rule)
@@ -185,6 +181,17 @@ class VehicleProxy:
             self.home_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
             self._home_origin = origin_from_home(*self.home_lat_lon_alt, self.home_ned_m)
             self._update_frame()
+
+    def on_local_position(self, time_boot_ms: int, x_m: float, y_m: float, z_m: float,
+                          vx_m_s: float, vy_m_s: float, vz_m_s: float, now_s: float) -> None:
+        """LOCAL_POSITION_NED's fields (vehicle NED m, m/s), from `handle` or straight from
+        the wire (the coordinator core's fast path: 30-50 Hz per vehicle). Stores the floats;
+        arrays and mission-frame vectors are built on first use."""
+        self._local_ned = (x_m, y_m, z_m, vx_m_s, vy_m_s, vz_m_s)
+        self._pos_ned_cache = self._vel_ned_cache = None
+        self._pos_enu_cache = self._vel_enu_cache = None
+        self.position_time_s = now_s
+        self.position_boot_ms = int(time_boot_ms)
 
     def _on_heartbeat(self, msg: MAVLinkMessage, now_s: float) -> None:
         self.autopilot_id = int(msg.autopilot)

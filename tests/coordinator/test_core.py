@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from itertools import pairwise
 
+import numpy as np
 import pytest
 from fake_px4 import FakePx4, spawn_origin
 from test_session_fake_px4 import ORIGIN, _mission
@@ -15,6 +16,7 @@ from gcs_swarm.coordinator.paths import PATH_STALE_S, Path
 from gcs_swarm.coordinator.phases import Phase, PhaseConfig
 from gcs_swarm.coordinator.session import CoordinatorSession
 from gcs_swarm.mavlink import FrameParser, Packer, SignatureVerifier, SigningKey, TlogWriter
+from gcs_swarm.mavlink.dialect import mavlink2
 
 KEY = SigningKey.from_hex("42" * 32)
 
@@ -257,3 +259,38 @@ def test_a_denied_request_message_is_asked_again_on_time_and_given_up() -> None:
         # request's ACK, answered in the same tick)
         assert all(REQUEST_AGAIN_S - 1e-9 <= g <= REQUEST_AGAIN_S + 2 * dt for g in gaps), gaps
     assert "request 242: denied" in core.streams.summary()["1"]["failed"]
+
+
+def test_local_position_fast_path_leaves_the_state_the_decoded_message_would() -> None:
+    """LOCAL_POSITION_NED goes from the bytes straight to the vehicle (no message object):
+    the vehicle's position, velocity, times, the vehicle clock callback and the path table
+    end as the decoded message through the session leaves them; a vehicle never heard by
+    its HEARTBEAT stays unknown, but its path is known."""
+    mission, start = _mission(2)
+    fast_session = CoordinatorSession(mission)
+    slow_session = CoordinatorSession(mission)
+    seen: list[tuple[int, int]] = []
+    core = CoordinatorCore(fast_session, [LinkSpec()],
+                           on_vehicle_time=lambda sid, t_ms: seen.append((sid, t_ms)))
+    parser = FrameParser()
+    v = FakePx4(1, spawn_origin(ORIGIN, start[0]))
+    stranger = Packer(9, 1)
+    for k in range(40):
+        t = 0.05 * k
+        raws = v.step(t, 0.05)
+        raws.append(stranger.pack(mavlink2.MAVLink_local_position_ned_message(
+            k, 1.0, 2.0, 3.0, 0.0, 0.0, 0.0)))
+        for raw in raws:
+            core.receive_datagram(raw, _path(0, 1), t)
+            for frame in parser.feed_datagram(raw):
+                slow_session.handle(frame.msg, t)
+    a, b = fast_session.fleet.vehicles[1], slow_session.fleet.vehicles[1]
+    assert a._local_ned == b._local_ned and a._local_ned is not None
+    assert (a.position_time_s, a.position_boot_ms) == (b.position_time_s, b.position_boot_ms)
+    np.testing.assert_array_equal(a.pos_enu_m, b.pos_enu_m)
+    np.testing.assert_array_equal(a.vel_enu_m_s, b.vel_enu_m_s)
+    # FakePx4's time_boot_ms, vehicle 1 only, from its second step (its first position comes
+    # before its first HEARTBEAT: not a vehicle yet)
+    assert seen == [(1, k * 50) for k in range(1, 40)]
+    assert 9 not in fast_session.fleet.vehicles and core.paths.route(9, 2.0) == _path(0, 1)
+    assert core.parsers[0].stats.decoded == parser.stats.decoded

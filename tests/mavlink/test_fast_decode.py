@@ -188,3 +188,63 @@ def test_message_builder_builds_what_the_constructor_builds(cls: type) -> None:
 def test_message_builder_refuses_messages_with_text_fields() -> None:
     with pytest.raises(ValueError, match="char"):
         message_builder(mavlink2.MAVLink_statustext_message)
+
+
+_LPN_CLS = mavlink2.MAVLink_local_position_ned_message
+
+
+@st.composite
+def _datagrams(draw: st.DrawFn) -> bytes:
+    """Mostly LOCAL_POSITION_NED datagrams (zero tails truncated), some signed, corrupted,
+    cut short, doubled, of another id, or MAVLink 1."""
+    msg = draw(_message(32))
+    kind = draw(st.sampled_from(["plain", "plain", "plain", "signed", "bit flip", "cut",
+                                 "two", "other", "v1"]))
+    packer = (Packer(draw(st.integers(1, 255)), draw(st.integers(0, 255)),
+                     signing_key=KEY, now_unix_s=NOW_UNIX_S)
+              if kind == "signed" else Packer(draw(st.integers(1, 255)), 1))
+    raw = packer.pack(msg)
+    if kind == "bit flip":
+        k = draw(st.integers(0, len(raw) - 1))
+        raw = raw[:k] + bytes([raw[k] ^ (1 << draw(st.integers(0, 7)))]) + raw[k + 1:]
+    elif kind == "cut":
+        raw = raw[:draw(st.integers(0, len(raw) - 1))]
+    elif kind == "two":
+        raw = raw + packer.pack(msg)
+    elif kind == "other":
+        raw = packer.pack(mavlink2.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0))
+    elif kind == "v1":
+        mav = mavlink2.MAVLink(None, srcSystem=3, srcComponent=1)
+        mav.WIRE_PROTOCOL_VERSION = "1.0"
+        raw = bytes(msg.pack(mav, force_mavlink1=True))
+    return raw
+
+
+@settings(max_examples=400, deadline=None)
+@given(_datagrams(), st.booleans())
+def test_datagram_fields_are_the_decoded_local_position_or_nothing(raw, wanted_only) -> None:
+    """The coordinator core's LOCAL_POSITION_NED path: where it answers, feed_datagram gives
+    that one packet with the same values and ids and counts it the same; where it does not,
+    it left the datagram alone (nothing counted)."""
+    wanted = TELEMETRY if wanted_only else None
+    fast, slow = FrameParser(wanted_ids=wanted), FrameParser(wanted_ids=wanted)
+    got = fast.datagram_fields(raw, 32, _LPN_CLS.unpacker)
+    frames = slow.feed_datagram(raw)
+    if got is None:
+        assert fast.stats == FrameParser().stats  # untouched: the long way follows
+        assert not (len(frames) == 1 and frames[0].msg_id == 32 and len(raw) == len(
+            frames[0].raw) and raw[0] == 0xFD and raw[2] == 0)
+        return
+    sys_id, comp_id, values = got
+    assert len(frames) == 1 and frames[0].msg is not None
+    msg = frames[0].msg
+    assert (sys_id, comp_id) == (frames[0].sys_id, frames[0].comp_id)
+    assert values == tuple(getattr(msg, name) for name in _LPN_CLS.fieldnames)
+    assert fast.stats == slow.stats
+
+
+def test_datagram_fields_refuse_a_signed_link() -> None:
+    raw = Packer(7, 1).pack(_LPN_CLS(5, 1.0, 2.0, 3.0, 0.5, 0.25, 0.0))
+    parser = FrameParser(verifier=SignatureVerifier(KEY))
+    assert parser.datagram_fields(raw, 32, _LPN_CLS.unpacker) is None
+    assert parser.stats.frames == 0
