@@ -136,6 +136,9 @@ class CommandSender:
         self.retries = retries
         self._pending: dict[tuple[int, int, int], Command] = {}
         self._finished: list[Command] = []
+        #: no pending try times out before this (mission s; a lower bound: an ACK that
+        #: removes or extends a command leaves it in place)
+        self._due_s = math.inf
 
     @property
     def pending(self) -> list[Command]:
@@ -154,6 +157,7 @@ class CommandSender:
         cmd.sent_s = now_s
         cmd._deadline_s = now_s + self.timeout_s
         self._pending[cmd.key] = cmd
+        self._due_s = min(self._due_s, cmd._deadline_s)
         return [msg]
 
     def handle_ack(self, msg: MAVLinkMessage, now_s: float) -> Command | None:
@@ -187,8 +191,12 @@ class CommandSender:
         Returns the messages to transmit now.
         """
         out: list[MAVLinkMessage] = []
+        if now_s < self._due_s:  # the usual tick: no try has timed out
+            return out
+        self._due_s = math.inf  # rebuilt below (a `send` from an on_done callback joins in)
         for key, cmd in list(self._pending.items()):
             if now_s < cmd._deadline_s:
+                self._due_s = min(self._due_s, cmd._deadline_s)
                 continue
             if cmd.tries > self.retries:
                 del self._pending[key]
@@ -197,6 +205,7 @@ class CommandSender:
             out.append(cmd.message())
             cmd.tries += 1
             cmd._deadline_s = now_s + self.timeout_s
+            self._due_s = min(self._due_s, cmd._deadline_s)
         return out
 
     def next_deadline_s(self) -> float:

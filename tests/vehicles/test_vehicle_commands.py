@@ -76,3 +76,37 @@ def test_ack_after_a_retry_and_supersede() -> None:
     assert first.result is CommandResult.CANCELLED and not second.done
     with pytest.raises(ValueError):
         sender.send(second, 1.2)
+
+
+def test_staggered_commands_each_retry_on_their_own_deadline() -> None:
+    """poll skips the pending commands until the earliest deadline: every command still
+    retries exactly on its own schedule (0.5 s tries), an ACK or an IN_PROGRESS between
+    polls changes nothing for the others."""
+    sender = CommandSender(GCS_SYS, GCS_COMP)
+    cmds = []
+    retries: dict[int, list[float]] = {}
+    t = 0.0
+    for step in range(120):
+        t = round(step * 0.05, 2)
+        if step < 20:
+            cmd = _arm(step + 1)
+            cmds.append(cmd)
+            sender.send(cmd, t)
+        if step == 25:
+            sender.handle_ack(command_ack(3, 400, 0), t)  # vehicle 3 answers
+            sender.handle_ack(command_ack(4, 400, 5, progress=10), t)  # 4 is on it
+        for msg in sender.poll(t):
+            retries.setdefault(msg.target_system, []).append(t)
+    for k, cmd in enumerate(cmds):
+        sid, sent_s = k + 1, round(k * 0.05, 2)
+        if sid == 3:  # answered at 1.25 s, after its tries at 0.6 and 1.1 s
+            assert retries[3] == [pytest.approx(x) for x in (0.6, 1.1)]
+            assert cmd.result is CommandResult.ACCEPTED
+        elif sid == 4:  # IN_PROGRESS at 1.25 s: the next try 3 x 0.5 s later, then timeout
+            assert retries[4] == [pytest.approx(x) for x in (0.65, 1.15, 2.75)]
+            assert cmd.result is CommandResult.TIMEOUT
+            assert cmd.finished_s == pytest.approx(3.25)
+        else:
+            assert retries[sid] == [pytest.approx(sent_s + 0.5 * r) for r in (1, 2, 3)]
+            assert cmd.result is CommandResult.TIMEOUT
+            assert cmd.finished_s == pytest.approx(sent_s + 2.0)
