@@ -228,17 +228,13 @@ class CoordinatorCore:
         path; a message for a system id never heard is dropped and counted."""
         if not msgs:
             return
-        route = self.paths.route
-        routed: list[tuple[Path, Packable]] = []
-        for sid, msg in msgs:
-            path = route(sid, now_s)
-            if path is None:
-                self.unroutable += 1
-                continue
-            routed.append((path, msg))
+        paths = self.paths.route_many([sid for sid, _ in msgs], now_s)
+        routed = [(path, msg) for path, (_, msg) in zip(paths, msgs, strict=True)
+                  if path is not None]
+        self.unroutable += len(msgs) - len(routed)
         raws = self.packer.pack_many([m for _, m in routed])
         tlog = self.tlog
-        for (path, _), raw in zip(routed, raws, strict=True):
-            if tlog is not None:
+        if tlog is not None:
+            for raw in raws:
                 tlog.write(raw)
-            self._out.append((raw, path))
+        self._out.extend(zip(raws, [path for path, _ in routed], strict=True))

@@ -84,6 +84,18 @@ class PathTable:
             return fresh
         return primary
 
+    def route_many(self, sys_ids: list[int], now_s: float) -> list[Path | None]:
+        """``[route(s, now_s) for s in sys_ids]``, a tick's setpoints at once (a vehicle
+        heard on one path only, the usual case, is looked up without the freshness test)."""
+        primary, heard, route = self._primary, self._heard_s, self.route
+        out: list[Path | None] = []
+        for sid in sys_ids:
+            path = primary.get(sid)
+            if path is not None and len(heard[sid]) != 1:
+                path = route(sid, now_s)
+            out.append(path)
+        return out
+
     def paths_of(self, sys_id: int) -> list[Path]:
         """Every path ``sys_id`` was heard on, primary first."""
         primary = self._primary.get(sys_id)

@@ -294,3 +294,25 @@ def test_local_position_fast_path_leaves_the_state_the_decoded_message_would() -
     assert seen == [(1, k * 50) for k in range(1, 40)]
     assert 9 not in fast_session.fleet.vehicles and core.paths.route(9, 2.0) == _path(0, 1)
     assert core.parsers[0].stats.decoded == parser.stats.decoded
+
+
+def test_route_many_routes_as_route_does() -> None:
+    """One path (the usual vehicle), two paths with the primary fresh, two with the primary
+    stale (fails over, and counts the switch), never heard."""
+    from gcs_swarm.coordinator.paths import PathTable
+
+    def table() -> PathTable:
+        t = PathTable()
+        t.heard(1, _path(0, 1), 0.0)
+        t.heard(2, _path(0, 2), 0.0)
+        t.heard(2, _path(1, 2), 0.9)
+        t.heard(2, _path(0, 2), 1.0)  # primary still fresh at 1.1 s
+        t.heard(3, _path(0, 3), 0.0)
+        t.heard(3, _path(1, 3), 1.0)  # primary silent since 0 s: stale at 1.1 s
+        return t
+
+    ids = [1, 2, 3, 4, 3]
+    one, many = table(), table()
+    assert many.route_many(ids, 1.1) == [one.route(s, 1.1) for s in ids] == [
+        _path(0, 1), _path(0, 2), _path(1, 3), None, _path(1, 3)]
+    assert many.switches == one.switches == 1
