@@ -342,6 +342,14 @@ class CoordinatorSession:
         vehicles, a hold-in-place for the others (outside the partition, or every vehicle
         when ``cmd`` is None); all frames converted in one batch."""
         vehicles = self.fleet.vehicles
+        if cmd is not None and len(stream) == len(cmd.sys_ids) and tuple(stream) == cmd.sys_ids:
+            # the usual RUN tick: every streamed vehicle is a partition member, in cmd's order
+            frames_all = [vehicles[sid].frame for sid in stream]
+            if None not in frames_all:  # (contiguous, as the general path's row copies)
+                tgt_all = None if cmd.target_m is None else np.ascontiguousarray(cmd.target_m)
+                self._send_ned(now_s, stream, frames_all,  # type: ignore[arg-type]
+                               np.ascontiguousarray(cmd.vel_m_s), tgt_all, boot_ms)
+                return
         row_of = {} if cmd is None else {sid: k for k, sid in enumerate(cmd.sys_ids)}
         ids: list[int] = []
         frames: list[VehicleFrame] = []
@@ -367,7 +375,6 @@ class CoordinatorSession:
             rows.append(row)
         if not ids:
             return
-        rot, origin = self._frame_stack(ids, frames)  # (N, 3, 3) ENU <- NED, (N, 3)
         if cmd is not None and not holds:
             vel = cmd.vel_m_s[rows]
             tgt = None if cmd.target_m is None else cmd.target_m[rows]
@@ -381,6 +388,13 @@ class CoordinatorSession:
                 if cmd.target_m is not None:
                     tgt[moved] = cmd.target_m[idx[moved]]
             tgt[~moved] = holds
+        self._send_ned(now_s, ids, frames, vel, tgt, boot_ms)
+
+    def _send_ned(self, now_s: float, ids: list[int], frames: list[VehicleFrame],
+                  vel: FloatArray, tgt: FloatArray | None, boot_ms: int) -> None:
+        """Mission-frame velocities (N, 3) and targets (N, 3; NaN rows: none; None: none at
+        all) of vehicles ``ids`` to their NED frames, checked and sent as one batch."""
+        rot, origin = self._frame_stack(ids, frames)  # (N, 3, 3) ENU <- NED, (N, 3)
         # NED = (ENU) @ R row-wise
         vel_ned = np.einsum("nj,nji->ni", vel, rot)
         pos_ned = None

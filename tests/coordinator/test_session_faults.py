@@ -106,3 +106,31 @@ def test_stop_while_arming_leaves_nobody_armed() -> None:
         assert arm[0] == 1.0 and arm[-1] == 0.0, arm
     assert describe(vehicle_outcomes(session, t_end)) == "3 vehicles on the ground"
 
+
+
+def test_run_setpoints_are_the_same_whichever_way_the_batch_is_built() -> None:
+    """In RUN every streamed vehicle is a partition member and the batch is built straight
+    from the command; the general path (holds, members missing) must give each vehicle the
+    very same packet payload."""
+    from gcs_swarm.mavlink import Packer
+
+    session, vehicles = _fleet()
+    payloads: list[tuple[dict[int, bytes], dict[int, bytes]]] = []
+
+    def compare(t: float) -> None:
+        cmd = session.stats.last_command
+        if session.phases.phase is not Phase.RUN or cmd is None or len(payloads) >= 20:
+            return
+        saved = session.fleet.take_outbox()
+        both = []
+        for stream in (list(cmd.sys_ids), list(cmd.sys_ids)[::-1]):  # fast, then general
+            session._send_trajectory_setpoints(t, stream, cmd, 1234)
+            both.append({sid: Packer(245, 190).pack(m)[10:]
+                         for sid, m in session.fleet.take_outbox()})
+        session.fleet.send_many([s for s, _ in saved], [m for _, m in saved])
+        payloads.append((both[0], both[1]))
+
+    run_session(session, vehicles, 40.0, on_tick=compare)
+    assert len(payloads) == 20
+    for fast, general in payloads:
+        assert fast == general and len(fast) == 3
