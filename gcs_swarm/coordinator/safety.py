@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from gcs_swarm.coverage.control import clamp_speed
+from gcs_swarm.coverage.control import clamp_speed, scatter_add
 
 FloatArray = NDArray[np.float64]
 
@@ -155,11 +155,10 @@ def separation_guard(
                 for k, direction in sides]
     if not (excesses[0].any() or excesses[1].any()):
         return vel, _NONE  # the usual tick: nobody closes in too fast, nothing to change
-    delta = np.zeros_like(vel)
-    limited = []
-    for (k, direction), excess in zip(sides, excesses, strict=True):
-        np.add.at(delta, k, -excess[:, None] * direction)
-        limited.append(k[excess > 0.0])
+    pushes = [-excess[:, None] * direction for (_, direction), excess
+              in zip(sides, excesses, strict=True)]
+    delta = scatter_add(len(vel), np.concatenate([i, j]), np.concatenate(pushes))
+    limited = [k[excess > 0.0] for (k, _), excess in zip(sides, excesses, strict=True)]
     return vel + delta, np.unique(np.concatenate(limited)).astype(np.int64)
 
 

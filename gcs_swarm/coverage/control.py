@@ -68,8 +68,16 @@ def pair_push(
     ok = dist > 0.0
     i, j, diff, dist = i[ok], j[ok], diff[ok], dist[ok]
     push = (magnitude(dist) / dist)[:, None] * diff * np.asarray(gain_diag, dtype=float)
-    np.add.at(out, i, push)
-    np.add.at(out, j, -push)
+    return scatter_add(len(pos), np.concatenate([i, j]), np.concatenate([push, -push]))
+
+
+def scatter_add(n: int, rows: NDArray[np.intp], values: FloatArray) -> FloatArray:
+    """(n, 3) zeros with ``values[k]`` (K, 3) added to row ``rows[k]``, k in order: the bits
+    of ``np.add.at(zeros, rows, values)`` (each sum runs in the same order), a few times
+    faster (one ``bincount`` per column)."""
+    out = np.empty((n, 3))
+    for c in range(3):
+        out[:, c] = np.bincount(rows, weights=values[:, c], minlength=n)
     return out
 
 

@@ -143,3 +143,34 @@ def test_separation_guard_equals_the_rule_applied_to_every_pair(seed: int) -> No
     want, want_limited = _guard_every_pair(pos, vel, stop_m, guard_m)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)  # summation order only
     assert list(limited) == list(want_limited)
+
+
+def test_separation_guard_has_the_bits_of_the_add_at_version() -> None:
+    """The guard sums each vehicle's cuts with `scatter_add`: on swarms closing in on each
+    other, the same limited velocities, bit for bit, as the np.add.at sum it replaced."""
+    from scipy.spatial import cKDTree
+
+    from gcs_swarm.coordinator.safety import BRAKE_ACCEL_M_S2, REACT_S
+
+    rng = np.random.default_rng(3)
+    for n in (2, 5, 40, 250):
+        pos = rng.uniform(0.0, 0.6 * np.sqrt(n) + 1.0, (n, 3))
+        vel = rng.normal(0.0, 1.5, (n, 3))
+        got, limited = separation_guard(pos, vel, 0.5, 4.0)
+        want = vel.copy()  # the former sum, over every pair within the guard distance
+        pairs = cKDTree(pos).query_pairs(4.0, output_type="ndarray")
+        i, j = pairs[:, 0], pairs[:, 1]
+        diff = pos[j] - pos[i]
+        d = np.linalg.norm(diff, axis=1)
+        u = diff / d[:, None]
+        allowed = 0.5 * stoppable_speed_m_s(d - 0.5, BRAKE_ACCEL_M_S2, REACT_S)
+        delta = np.zeros_like(vel)
+        cut = []
+        for k, direction in ((i, u), (j, -u)):
+            excess = np.maximum(np.einsum("ij,ij->i", vel[k], direction) - allowed, 0.0)
+            np.add.at(delta, k, -excess[:, None] * direction)
+            cut.append(k[excess > 0.0])
+        want = vel + delta
+        assert len(limited) > 0 or n < 40  # the dense swarms do close in
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(limited, np.unique(np.concatenate(cut)))

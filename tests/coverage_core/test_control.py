@@ -12,6 +12,7 @@ from gcs_swarm.coverage.control import (
     linear_law,
     repulsion,
     repulsive_law,
+    scatter_add,
 )
 
 K = np.array([2.5, 0.5, 0.5])
@@ -70,3 +71,41 @@ def test_clamp_speed_keeps_direction():
     out = clamp_speed(v, 2.5)
     np.testing.assert_allclose(out[0], [1.5, 2.0, 0.0])
     np.testing.assert_allclose(out[1], v[1])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 60), st.integers(0, 400), st.integers(0, 2**32 - 1))
+def test_scatter_add_has_the_bits_of_numpy_add_at(n, k, seed) -> None:
+    """The repulsion and the separation guard sum their pair terms per vehicle with it: the
+    same sums, in the same order, as the np.add.at they replaced."""
+    rng = np.random.default_rng(seed)
+    rows = rng.integers(0, n, k)
+    values = rng.normal(0.0, 10.0 ** rng.uniform(-3, 3), (k, 3))
+    values[rng.random((k, 3)) < 0.1] = -0.0
+    want = np.zeros((n, 3))
+    np.add.at(want, rows, values)
+    got = scatter_add(n, rows, values)
+    assert np.array_equal(got, want) and not np.signbit(got[got == 0.0]).any()
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(2, 80), st.integers(0, 2**32 - 1))
+def test_repulsion_has_the_bits_of_the_add_at_sum(n, seed) -> None:
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0.0, 0.2 * n, (n, 3))
+    got = repulsion(pos, K, 2.0, 1.5)
+    from scipy.spatial import cKDTree
+
+    want = np.zeros_like(pos)  # the former pair_push
+    pairs = cKDTree(pos).query_pairs(1.5, output_type="ndarray")
+    if len(pairs):
+        i, j = pairs[:, 0], pairs[:, 1]
+        diff = pos[i] - pos[j]
+        dist = np.linalg.norm(diff, axis=1)
+        ok = dist > 0.0
+        i, j, diff, dist = i[ok], j[ok], diff[ok], dist[ok]
+        mag = np.tanh(2.0 * np.maximum(0.0, 1.5**2 - dist**2))
+        push = (mag / dist)[:, None] * diff * K
+        np.add.at(want, i, push)
+        np.add.at(want, j, -push)
+    assert np.array_equal(got, want)
