@@ -10,6 +10,7 @@ Reported: the fastest tick and its 10th percentile and median over ``--ticks`` t
 same for one LOCAL_POSITION_NED datagram. On a shared machine the minimum and the low
 percentiles are what the code costs; the median is what the machine let it have. Compare two
 trees by running this file from each (``cd TREE && PYTHONPATH=TREE python3 ...``), alternating.
+``--idle-ms 20`` sleeps before each tick as the 50 Hz loop does: what a tick costs on waking.
 """
 
 from __future__ import annotations
@@ -40,8 +41,9 @@ SPACING_M = 2.0
 PERIOD_S = 0.02  # the mission's 50 Hz
 
 
-def run(n: int, ticks: int) -> dict[str, float]:
-    """Tick and datagram timings (ms, us) for n vehicles."""
+def run(n: int, ticks: int, idle_s: float = 0.0) -> dict[str, float]:
+    """Tick and datagram timings (ms, us) for n vehicles; ``idle_s``: sleep this long before
+    each tick (as between ticks at 50 Hz: the tick then starts with caches others used)."""
     tmp = Path(tempfile.mkdtemp())
     (tmp / "m.yaml").write_text(_mission_text(n, "velocity"))
     session = CoordinatorSession(load_mission(tmp / "m.yaml"), expected_ids=_sys_ids(n))
@@ -94,6 +96,8 @@ def run(n: int, ticks: int) -> dict[str, float]:
         if k % 10 == 0:
             for raw, path in slow:
                 core.receive_datagram(raw, path, now_s)
+        if idle_s:
+            time.sleep(idle_s)
         t0 = time.perf_counter()
         core.handle_timer(now_s)
         core.datagrams_to_send(now_s)
@@ -112,12 +116,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--counts", type=int, nargs="+", default=[100, 250])
     ap.add_argument("--ticks", type=int, default=500)
+    ap.add_argument("--idle-ms", type=float, default=0.0,
+                    help="sleep before each tick, ms (20: as between ticks at 50 Hz)")
     args = ap.parse_args()
     print("| vehicles | tick min ms | tick p10 ms | tick p50 ms | LOCAL_POSITION_NED datagram "
           "min us | p50 us |")
     print("|---|---|---|---|---|---|")
     for n in args.counts:
-        r = run(n, args.ticks)
+        r = run(n, args.ticks, args.idle_ms / 1000.0)
         print(f"| {n} | {r['tick_min']:.3f} | {r['tick_p10']:.3f} | {r['tick_p50']:.3f} | "
               f"{r['dg_min']:.2f} | {r['dg_p50']:.2f} |", flush=True)
 
