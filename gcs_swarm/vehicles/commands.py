@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
@@ -53,7 +54,7 @@ class Command:
     """One COMMAND_LONG to send, and its fate once it has been sent.
 
     ``result`` is None while pending; ``tries`` counts transmissions; ``finished_s`` is when
-    it got its final result (mission-clock s).
+    it got its final result (mission-clock s), when ``on_done`` is called.
     """
 
     target_system: int
@@ -66,6 +67,9 @@ class Command:
     progress: int | None = None
     sent_s: float | None = None
     finished_s: float | None = None
+    #: called with the command once it has its final result (whoever waits on it need not
+    #: poll ``done``)
+    on_done: Callable[[Command], None] | None = field(default=None, repr=False)
     _deadline_s: float = field(default=math.inf, repr=False)
 
     @classmethod
@@ -132,6 +136,9 @@ class CommandSender:
         self.retries = retries
         self._pending: dict[tuple[int, int, int], Command] = {}
         self._finished: list[Command] = []
+        #: no pending try times out before this (mission s; a lower bound: an ACK that
+        #: removes or extends a command leaves it in place)
+        self._due_s = math.inf
 
     @property
     def pending(self) -> list[Command]:
@@ -150,6 +157,7 @@ class CommandSender:
         cmd.sent_s = now_s
         cmd._deadline_s = now_s + self.timeout_s
         self._pending[cmd.key] = cmd
+        self._due_s = min(self._due_s, cmd._deadline_s)
         return [msg]
 
     def handle_ack(self, msg: MAVLinkMessage, now_s: float) -> Command | None:
@@ -183,8 +191,12 @@ class CommandSender:
         Returns the messages to transmit now.
         """
         out: list[MAVLinkMessage] = []
+        if now_s < self._due_s:  # the usual tick: no try has timed out
+            return out
+        self._due_s = math.inf  # rebuilt below (a `send` from an on_done callback joins in)
         for key, cmd in list(self._pending.items()):
             if now_s < cmd._deadline_s:
+                self._due_s = min(self._due_s, cmd._deadline_s)
                 continue
             if cmd.tries > self.retries:
                 del self._pending[key]
@@ -193,6 +205,7 @@ class CommandSender:
             out.append(cmd.message())
             cmd.tries += 1
             cmd._deadline_s = now_s + self.timeout_s
+            self._due_s = min(self._due_s, cmd._deadline_s)
         return out
 
     def next_deadline_s(self) -> float:
@@ -214,3 +227,5 @@ class CommandSender:
         cmd.result = result
         cmd.finished_s = now_s
         self._finished.append(cmd)
+        if cmd.on_done is not None:
+            cmd.on_done(cmd)

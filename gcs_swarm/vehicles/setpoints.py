@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gcs_swarm.mavlink.codec import message_builder
+from gcs_swarm.mavlink.codec import PackedMessage, packed_messages, payload_dtype
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 
 from .frames import VehicleFrame, quat_wxyz_from_rotmat
@@ -26,6 +26,7 @@ MASK_VELOCITY = 0x0DC7  # velocity only (yaw and yaw rate ignored: PX4 keeps its
 MASK_POSITION_VELOCITY_YAW = 0x09C0  # MAVSDK set_position_velocity_ned: pos + vel ff + yaw
 MASK_POSITION_VELOCITY = 0x0DC0
 MASK_POSITION_YAW = 0x09F8  # MAVSDK set_position_ned
+MASK_IGNORE_ACCELERATION = 0x01C0  # bits 6-8: afx, afy, afz ignored
 ATTITUDE_MASK_IGNORE_RATES = 0x07  # body roll/pitch/yaw rates ignored: attitude + thrust
 
 
@@ -157,8 +158,8 @@ def encode_setpoint(
     )
 
 
-#: SET_POSITION_TARGET_LOCAL_NED(...) without pymavlink's constructor chain (equal objects)
-_build_position_target = message_builder(mavlink2.MAVLink_set_position_target_local_ned_message)
+_POSITION_TARGET = mavlink2.MAVLink_set_position_target_local_ned_message
+_POSITION_TARGET_ROW = payload_dtype(_POSITION_TARGET)
 
 
 def encode_ned_batch(
@@ -168,31 +169,46 @@ def encode_ned_batch(
     vel_ned_m_s: NDArray[np.float64],
     pos_ned_m: NDArray[np.float64] | None,
     yaw_ned_rad: list[float] | None = None,
-) -> list[MAVLinkMessage]:
+    acc_ned_m_s2: NDArray[np.float64] | None = None,
+) -> list[PackedMessage]:
     """SET_POSITION_TARGET_LOCAL_NED for many vehicles at once (the control tick's hot path):
     rows of ``vel_ned_m_s`` (N, 3) and, for position targets, ``pos_ned_m`` (N, 3) (rows with
-    NaN position: velocity only), each already in its vehicle's NED; ``yaw_ned_rad`` (N,)
-    each vehicle's heading (0 north, + cw), None: yaw left to the vehicle. ValueError for a
-    non-finite velocity or yaw."""
+    NaN position: velocity only), each already in its vehicle's NED; ``yaw_ned_rad`` (N,) each
+    vehicle's heading (0 north, + cw; None: left to the vehicle); ``acc_ned_m_s2`` (N, 3) an
+    acceleration feed-forward of the position rows (MAVSDK's set_position_velocity_acceleration
+    mask; None: none). The payloads are packed as one numpy array (float32 fields rounded as
+    struct packs them: the bytes of the pymavlink messages of the same values). ValueError for
+    a non-finite velocity, yaw or acceleration."""
     if not np.all(np.isfinite(vel_ned_m_s)):
         raise ValueError("non-finite velocity setpoint")
-    if yaw_ned_rad is not None and not all(map(math.isfinite, yaw_ned_rad)):
-        raise ValueError("non-finite yaw setpoint")
-    t_ms = int(time_boot_ms) & 0xFFFFFFFF
-    make = _build_position_target
-    vel = vel_ned_m_s.tolist()
-    pos = None if pos_ned_m is None else pos_ned_m.tolist()
+    rows = np.zeros(len(target_systems), _POSITION_TARGET_ROW)
+    rows["time_boot_ms"] = int(time_boot_ms) & 0xFFFFFFFF
+    rows["target_system"] = target_systems
+    rows["target_component"] = target_component
+    rows["coordinate_frame"] = MAV_FRAME_LOCAL_NED
+    vel = np.asarray(vel_ned_m_s, dtype=np.float64).reshape(-1, 3)
+    rows["vx"], rows["vy"], rows["vz"] = vel[:, 0], vel[:, 1], vel[:, 2]
     mask_v, mask_pv = ((MASK_VELOCITY, MASK_POSITION_VELOCITY) if yaw_ned_rad is None
                        else (MASK_VELOCITY_YAW, MASK_POSITION_VELOCITY_YAW))
-    out = []
-    for k, sid in enumerate(target_systems):
-        vn, ve, vd = vel[k]
-        yaw = 0.0 if yaw_ned_rad is None else yaw_ned_rad[k]
-        if pos is None or math.isnan(pos[k][0]):
-            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED, mask_v,
-                            0.0, 0.0, 0.0, vn, ve, vd, 0.0, 0.0, 0.0, yaw, 0.0))
-        else:
-            pn, pe, pd = pos[k]
-            out.append(make(t_ms, sid, target_component, MAV_FRAME_LOCAL_NED, mask_pv,
-                            pn, pe, pd, vn, ve, vd, 0.0, 0.0, 0.0, yaw, 0.0))
-    return out
+    if yaw_ned_rad is not None:
+        yaw = np.asarray(yaw_ned_rad, dtype=np.float64)
+        if not np.all(np.isfinite(yaw)):
+            raise ValueError("non-finite yaw setpoint")
+        rows["yaw"] = yaw
+    if pos_ned_m is None:
+        rows["type_mask"] = mask_v
+    else:
+        pos = np.asarray(pos_ned_m, dtype=np.float64).reshape(-1, 3)
+        target = ~np.isnan(pos[:, 0])
+        mask = np.where(target, mask_pv, mask_v)
+        pos = np.where(target[:, None], pos, 0.0)  # velocity only: x, y, z zero
+        rows["x"], rows["y"], rows["z"] = pos[:, 0], pos[:, 1], pos[:, 2]
+        if acc_ned_m_s2 is not None:
+            acc = np.asarray(acc_ned_m_s2, dtype=np.float64).reshape(-1, 3)
+            if not np.all(np.isfinite(acc[target])):
+                raise ValueError("non-finite acceleration setpoint")
+            acc = np.where(target[:, None], acc, 0.0)
+            rows["afx"], rows["afy"], rows["afz"] = acc[:, 0], acc[:, 1], acc[:, 2]
+            mask = np.where(target, mask & ~MASK_IGNORE_ACCELERATION, mask)
+        rows["type_mask"] = mask
+    return packed_messages(_POSITION_TARGET, rows)

@@ -4,7 +4,9 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from itertools import pairwise
 
+import numpy as np
 import pytest
 from fake_px4 import FakePx4, spawn_origin
 from test_session_fake_px4 import ORIGIN, _mission
@@ -14,6 +16,7 @@ from gcs_swarm.coordinator.paths import PATH_STALE_S, Path
 from gcs_swarm.coordinator.phases import Phase, PhaseConfig
 from gcs_swarm.coordinator.session import CoordinatorSession
 from gcs_swarm.mavlink import FrameParser, Packer, SignatureVerifier, SigningKey, TlogWriter
+from gcs_swarm.mavlink.dialect import mavlink2
 
 KEY = SigningKey.from_hex("42" * 32)
 
@@ -220,3 +223,96 @@ def test_tlog_records_every_packet_in_and_out(tmp_path) -> None:
             senders.add(m.get_srcSystem())
     log.close()
     assert senders == {1, 2, 245}  # both vehicles and the coordinator itself
+
+
+class _DenyingPx4(FakePx4):
+    """Denies every REQUEST_MESSAGE (PX4 before it has a home) and logs when each came."""
+
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(*args, **kwargs)
+        self.requests: list[tuple[float, float]] = []  # (time s, message id asked for)
+
+    def _command(self, msg, now_s):  # type: ignore[override]
+        if msg.command == 512:
+            self.requests.append((now_s, msg.param1))
+            return 2  # DENIED
+        return super()._command(msg, now_s)
+
+
+def test_a_denied_request_message_is_asked_again_on_time_and_given_up() -> None:
+    """Between two tries of a denied REQUEST_MESSAGE nothing else may finish (the interval
+    requests are answered at once): the repeat still goes out REQUEST_AGAIN_S later, within
+    one control tick, and after REQUEST_TRIES tries the request ends as denied."""
+    from gcs_swarm.coordinator.streams import REQUEST_AGAIN_S, REQUEST_TRIES
+
+    mission, start = _mission(1)
+    session = CoordinatorSession(mission, config=PhaseConfig(connect_timeout_s=5.0))
+    v = _DenyingPx4(1, spawn_origin(ORIGIN, start[0]))
+    core = CoordinatorCore(session, [LinkSpec()])
+    dt = 0.05
+    run_core(core, {_path(0, 1): v}, 3.0 + REQUEST_TRIES * REQUEST_AGAIN_S, dt=dt)
+    for msg_id in (49.0, 242.0):
+        times = [t for t, m in v.requests if m == msg_id]
+        assert len(times) == REQUEST_TRIES
+        gaps = [b - a for a, b in pairwise(times)]
+        # asked again when due: the next tick at or after REQUEST_AGAIN_S (plus the other
+        # request's ACK, answered in the same tick)
+        assert all(REQUEST_AGAIN_S - 1e-9 <= g <= REQUEST_AGAIN_S + 2 * dt for g in gaps), gaps
+    assert "request 242: denied" in core.streams.summary()["1"]["failed"]
+
+
+def test_local_position_fast_path_leaves_the_state_the_decoded_message_would() -> None:
+    """LOCAL_POSITION_NED goes from the bytes straight to the vehicle (no message object):
+    the vehicle's position, velocity, times, the vehicle clock callback and the path table
+    end as the decoded message through the session leaves them; a vehicle never heard by
+    its HEARTBEAT stays unknown, but its path is known."""
+    mission, start = _mission(2)
+    fast_session = CoordinatorSession(mission)
+    slow_session = CoordinatorSession(mission)
+    seen: list[tuple[int, int]] = []
+    core = CoordinatorCore(fast_session, [LinkSpec()],
+                           on_vehicle_time=lambda sid, t_ms: seen.append((sid, t_ms)))
+    parser = FrameParser()
+    v = FakePx4(1, spawn_origin(ORIGIN, start[0]))
+    stranger = Packer(9, 1)
+    for k in range(40):
+        t = 0.05 * k
+        raws = v.step(t, 0.05)
+        raws.append(stranger.pack(mavlink2.MAVLink_local_position_ned_message(
+            k, 1.0, 2.0, 3.0, 0.0, 0.0, 0.0)))
+        for raw in raws:
+            core.receive_datagram(raw, _path(0, 1), t)
+            for frame in parser.feed_datagram(raw):
+                slow_session.handle(frame.msg, t)
+    a, b = fast_session.fleet.vehicles[1], slow_session.fleet.vehicles[1]
+    assert a._local_ned == b._local_ned and a._local_ned is not None
+    assert (a.position_time_s, a.position_boot_ms) == (b.position_time_s, b.position_boot_ms)
+    np.testing.assert_array_equal(a.pos_enu_m, b.pos_enu_m)
+    np.testing.assert_array_equal(a.vel_enu_m_s, b.vel_enu_m_s)
+    # FakePx4's time_boot_ms, vehicle 1 only, from its second step (its first position comes
+    # before its first HEARTBEAT: not a vehicle yet)
+    assert seen == [(1, k * 50) for k in range(1, 40)]
+    assert 9 not in fast_session.fleet.vehicles and core.paths.route(9, 2.0) == _path(0, 1)
+    assert core.parsers[0].stats.decoded == parser.stats.decoded
+
+
+def test_route_many_routes_as_route_does() -> None:
+    """One path (the usual vehicle), two paths with the primary fresh, two with the primary
+    stale (fails over, and counts the switch), never heard."""
+    from gcs_swarm.coordinator.paths import PathTable
+
+    def table() -> PathTable:
+        t = PathTable()
+        t.heard(1, _path(0, 1), 0.0)
+        t.heard(2, _path(0, 2), 0.0)
+        t.heard(2, _path(1, 2), 0.9)
+        t.heard(2, _path(0, 2), 1.0)  # primary still fresh at 1.1 s
+        t.heard(3, _path(0, 3), 0.0)
+        t.heard(3, _path(1, 3), 1.0)  # primary silent since 0 s: stale at 1.1 s
+        return t
+
+    ids = [1, 2, 3, 4, 3]
+    one, many = table(), table()
+    assert many.route_many(ids, 1.1) == [one.route(s, 1.1) for s in ids] == [
+        _path(0, 1), _path(0, 2), _path(1, 3), None, _path(1, 3)]
+    assert many.switches == one.switches == 1
