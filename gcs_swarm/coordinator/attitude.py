@@ -24,7 +24,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from gcs_swarm.coverage.motion import RegionMotion
+from gcs_swarm.coverage.motion import RegionMotion, acceleration_of
 from gcs_swarm.coverage.tracking import (
     GRAVITY_M_S2,
     TrackingLaw,
@@ -43,8 +43,6 @@ FloatArray = NDArray[np.float64]
 #: The attitude loop's nominal rate, Hz of mission time. Section 8 needs >= 50 Hz; the
 #: margin absorbs the ticks a loaded machine makes the coordinator skip (never burst).
 ATTITUDE_RATE_HZ = 60.0
-#: Half-step of the central difference that gives F(t)'s acceleration c'' at a centroid, s.
-ACCEL_DIFF_S = 0.05
 #: Largest tilt of the thrust axis from vertical (PX4 MPC_TILTMAX_AIR is 45 deg).
 MAX_TILT_RAD = math.radians(35.0)
 #: Smallest vertical thrust per unit mass, m/s^2 (never command a free fall).
@@ -146,10 +144,7 @@ class AttitudeTracker:
             here = base + v0 * dt
             c[tracked] = self.safety.clamp_position(here)
             c_dot[tracked] = self.motion.velocity_of(t_task_s, here)
-            h = ACCEL_DIFF_S
-            c_ddot[tracked] = (self.motion.velocity_of(t_task_s + h, here)
-                               - self.motion.velocity_of(max(t_task_s - h, 0.0), here)) / (
-                h + min(h, t_task_s))
+            c_ddot[tracked] = acceleration_of(self.motion, t_task_s, here)
         return c, c_dot, c_ddot
 
     def commands(self, t_task_s: float, sys_ids: Sequence[int], pos_m: FloatArray,

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcs_swarm.coverage.control import control_input
-from gcs_swarm.coverage.motion import RegionMotion
+from gcs_swarm.coverage.motion import RegionMotion, acceleration_of
 from gcs_swarm.geometry.jit import warm_up
 from gcs_swarm.geometry.pairs import DelaunayCache
 from gcs_swarm.geometry.region import PlanarRegion
@@ -78,6 +78,8 @@ class TickCommand:
     vel_m_s: FloatArray
     target_m: FloatArray | None
     safety: SafetyReport
+    #: the position form's acceleration feed-forward (F(t)'s at the centroid), else None
+    acc_m_s2: FloatArray | None = None
 
     def cvt_error_m(self) -> float:
         """Mean |C_Vi - p_i| over the vehicles of this tick, m."""
@@ -221,7 +223,8 @@ class ControlLoop:
             step = step * np.minimum(1.0, reach / np.maximum(dist, 1e-12))
             target = self.safety.clamp_position(pos + step)
             ff = vel - PX4_POSITION_GAIN_PER_S * (target - pos)
-            return TickCommand(t_s, ids, pos, centroid, ff, target, report)
+            acc = acceleration_of(self.motion, t_s, centroid)  # F(t)'s, for PX4's velocity loop
+            return TickCommand(t_s, ids, pos, centroid, ff, target, report, acc)
         u = control_input(ctl, centroid, pos, self.mission.vehicles.comm_range_m)
         vel, report = self.safety.apply(pos, u)
         return TickCommand(t_s, ids, pos, centroid, vel, None, report)

@@ -378,8 +378,9 @@ class CoordinatorSession:
             frames_all = [vehicles[sid].frame for sid in stream]
             if None not in frames_all:  # (contiguous, as the general path's row copies)
                 tgt_all = None if cmd.target_m is None else np.ascontiguousarray(cmd.target_m)
+                acc_all = None if cmd.acc_m_s2 is None else np.ascontiguousarray(cmd.acc_m_s2)
                 self._send_ned(now_s, stream, frames_all,  # type: ignore[arg-type]
-                               np.ascontiguousarray(cmd.vel_m_s), tgt_all, boot_ms)
+                               np.ascontiguousarray(cmd.vel_m_s), tgt_all, boot_ms, acc_all)
                 return
         row_of = {} if cmd is None else {sid: k for k, sid in enumerate(cmd.sys_ids)}
         ids: list[int] = []
@@ -406,9 +407,11 @@ class CoordinatorSession:
             rows.append(row)
         if not ids:
             return
+        acc = None
         if cmd is not None and not holds:
             vel = cmd.vel_m_s[rows]
             tgt = None if cmd.target_m is None else cmd.target_m[rows]
+            acc = None if cmd.acc_m_s2 is None else cmd.acc_m_s2[rows]
         else:
             vel = np.zeros((len(ids), 3))
             tgt = np.full((len(ids), 3), np.nan)
@@ -418,13 +421,18 @@ class CoordinatorSession:
                 vel[moved] = cmd.vel_m_s[idx[moved]]
                 if cmd.target_m is not None:
                     tgt[moved] = cmd.target_m[idx[moved]]
+                if cmd.acc_m_s2 is not None:  # (a hold has none)
+                    acc = np.zeros((len(ids), 3))
+                    acc[moved] = cmd.acc_m_s2[idx[moved]]
             tgt[~moved] = holds
-        self._send_ned(now_s, ids, frames, vel, tgt, boot_ms)
+        self._send_ned(now_s, ids, frames, vel, tgt, boot_ms, acc)
 
     def _send_ned(self, now_s: float, ids: list[int], frames: list[VehicleFrame],
-                  vel: FloatArray, tgt: FloatArray | None, boot_ms: int) -> None:
-        """Mission-frame velocities (N, 3) and targets (N, 3; NaN rows: none; None: none at
-        all) of vehicles ``ids`` to their NED frames, checked and sent as one batch."""
+                  vel: FloatArray, tgt: FloatArray | None, boot_ms: int,
+                  acc: FloatArray | None = None) -> None:
+        """Mission-frame velocities (N, 3), targets (N, 3; NaN rows: none; None: none at all)
+        and acceleration feed-forwards of the target rows (N, 3, or None) of vehicles ``ids``
+        to their NED frames, checked and sent as one batch."""
         rot, origin = self._frame_stack(ids, frames)  # (N, 3, 3) (NED <- ENU)^T, (N, 3)
         # NED = (ENU) @ R row-wise
         vel_ned = np.einsum("nj,nji->ni", vel, rot)
@@ -436,9 +444,14 @@ class CoordinatorSession:
             bad |= ~(np.isfinite(pos_ned).all(axis=1) | np.isnan(pos_ned).all(axis=1))
         if bad.any():
             pos_ned = self._hold_nonfinite(now_s, ids, bad, vel_ned, pos_ned, rot, origin)
+        acc_ned = None
+        if acc is not None and pos_ned is not None:
+            acc_ned = np.einsum("nj,nji->ni", acc, rot)
+            acc_ned[~np.isfinite(acc_ned).all(axis=1)] = 0.0  # (a feed-forward: none is safe)
         yaw_enu = self.loop.yaw_enu_rad()
         yaw_ned = [self._yaw_ned(f, yaw_enu) for f in frames]
-        self.fleet.send_many(ids, encode_ned_batch(ids, 1, boot_ms, vel_ned, pos_ned, yaw_ned))
+        self.fleet.send_many(ids, encode_ned_batch(ids, 1, boot_ms, vel_ned, pos_ned, yaw_ned,
+                                                   acc_ned))
         self.stats.setpoints += len(ids)
 
     def _yaw_ned(self, frame: VehicleFrame, yaw_enu_rad: float) -> float:

@@ -38,6 +38,21 @@ class RegionMotion(Protocol):
     def velocity_of(self, t_s: float, pts_m: ArrayLike) -> FloatArray: ...
 
 
+#: half-step of the central difference that gives F(t)'s acceleration at a point, s
+ACCEL_DIFF_S = 0.05
+
+
+def acceleration_of(motion: RegionMotion, t_s: float, pts_m: ArrayLike,
+                    half_step_s: float = ACCEL_DIFF_S) -> FloatArray:
+    """(N, 3) acceleration of F(t) at points (m/s^2): the central difference of its velocity
+    there over +-half_step_s (one-sided at t = 0). A path's rest-to-rest legs have piecewise
+    constant accelerations; the difference smooths each switch over 2 half-steps."""
+    pts = np.asarray(pts_m, dtype=float).reshape(-1, 3)
+    h = half_step_s
+    ahead, behind = motion.velocity_of(t_s + h, pts), motion.velocity_of(max(t_s - h, 0.0), pts)
+    return np.asarray((ahead - behind) / (h + min(h, t_s)))
+
+
 def _translation_velocity(pts_m: ArrayLike, vel_m_s: FloatArray) -> FloatArray:
     n = len(np.atleast_2d(np.asarray(pts_m, dtype=float)))
     return np.tile(vel_m_s, (n, 1))

@@ -102,6 +102,11 @@ def test_position_form_targets_centroid_with_region_velocity_feed_forward() -> N
     # near their centroids the target is the centroid itself
     near = loop.tick(5.0, {k: c for k, c in zip(cmd.sys_ids, cmd.centroid_m, strict=True)})
     assert near.target_m == pytest.approx(near.centroid_m, abs=1e-9)
+    # the acceleration feed-forward is F(t)'s: none while it cruises, max_accel (1 m/s^2
+    # north) while it speeds up from rest (task 0-1 s)
+    assert cmd.acc_m_s2 == pytest.approx(np.zeros((2, 3)), abs=1e-9)
+    starting = loop.tick(0.5, pos)
+    assert starting.acc_m_s2 == pytest.approx(np.array([[0.0, 1.0, 0.0]] * 2), abs=1e-9)
 
 
 def test_velocity_commands_respect_fence_and_u_max_far_outside() -> None:

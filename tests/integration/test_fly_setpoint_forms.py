@@ -6,6 +6,7 @@ task: SET_POSITION_TARGET_LOCAL_NED at the partition rate (20 Hz), or SET_ATTITU
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +75,7 @@ def test_short_crop_field_is_covered_in_each_form(tmp_path, form, message, min_r
     stamps: dict[int, list[float]] = {1: [], 2: [], 3: []}
     others = 0
     thrusts: list[float] = []
+    accels: list[float] = []
     while (msg := log.recv_match(type=["SET_ATTITUDE_TARGET",
                                        "SET_POSITION_TARGET_LOCAL_NED"])) is not None:
         t = msg.time_boot_ms / 1000.0
@@ -85,7 +87,12 @@ def test_short_crop_field_is_covered_in_each_form(tmp_path, form, message, min_r
         stamps[msg.target_system].append(t)
         if form == "attitude":
             thrusts.append(msg.thrust)
+        elif t < run_end:  # position + velocity + acceleration ff + yaw (MAVSDK's 0x0800);
+            assert msg.type_mask == 0x0800, hex(msg.type_mask)  # (at the end: holds)
+            accels.append(math.hypot(msg.afx, msg.afy, msg.afz))
     assert others == 0
+    if form == "position":  # F(t)'s acceleration: 0 cruising, max_accel 0.5 m/s^2 at corners
+        assert max(accels) == pytest.approx(0.5, abs=1e-3) and np.median(accels) < 1e-6
     for sid, ts in stamps.items():
         assert len(ts) / (run_end - run_start) >= min_rate_hz, sid
         assert np.diff(ts).max() < 0.5, sid  # never a gap near PX4's offboard timeout
