@@ -2,14 +2,15 @@
 
     python3 benchmarks/bench_coordinator.py --counts 10 100 250 --duration-s 10
 
-A generator process sends each vehicle's telemetry from its own source port (system ids
-1..N, skipping the coordinator's 245) at the rates `fly` requests (LOCAL_POSITION_NED 30 Hz,
+A generator process sends each vehicle's telemetry from its own source port (system ids 1..N,
+skipping the coordinator's 245) at the rates `fly` requests (LOCAL_POSITION_NED 30 Hz,
 SYS_STATUS and EXTENDED_SYS_STATE 2 Hz, ATTITUDE and ATTITUDE_TARGET 5 Hz, HEARTBEAT and
-BATTERY_STATUS 1 Hz, GPS_GLOBAL_ORIGIN 0.5 Hz; with ``--form attitude``: LOCAL_POSITION_NED and ATTITUDE_QUATERNION at 50 Hz), each
-vehicle armed, in the air and in OFFBOARD. The coordinator process is `fly`'s: the same
-`FlyApp` (udpin transport, `CoordinatorCore` with its parsers, wanted ids and path table,
-the same `CoordinatorSession`), put straight into the RUN phase (MAVLink start-up is not what
-is measured), its timer run at 50 Hz on the monotonic clock as `fly` runs it.
+BATTERY_STATUS 1 Hz, GPS_GLOBAL_ORIGIN 0.5 Hz; with ``--form attitude``: LOCAL_POSITION_NED and
+ATTITUDE_QUATERNION at 50 Hz), each vehicle armed, in the air and in OFFBOARD. The coordinator
+process is `fly`'s: the same `FlyApp` (udpin transport, `CoordinatorCore` with its parsers,
+wanted ids and path table, the same `CoordinatorSession`), put straight into the RUN phase
+(MAVLink start-up is not what is measured), its timer run at 50 Hz on the monotonic clock as
+`fly` runs it.
 
 Measured over the window: CPU of the coordinator process (time.process_time: socket reads,
 parsing, the session's state updates, partition, control law, safety layer, encoding and

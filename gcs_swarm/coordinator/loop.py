@@ -78,7 +78,8 @@ class TickCommand:
     vel_m_s: FloatArray
     target_m: FloatArray | None
     safety: SafetyReport
-    #: the position form's acceleration feed-forward (F(t)'s at the centroid), else None
+    #: the acceleration feed-forward of the velocity and position forms (F(t)'s at the
+    #: centroid), else None
     acc_m_s2: FloatArray | None = None
 
     def cvt_error_m(self) -> float:
@@ -227,4 +228,7 @@ class ControlLoop:
             return TickCommand(t_s, ids, pos, centroid, ff, target, report, acc)
         u = control_input(ctl, centroid, pos, self.mission.vehicles.comm_range_m)
         vel, report = self.safety.apply(pos, u)
-        return TickCommand(t_s, ids, pos, centroid, vel, None, report)
+        # the paper's law as the velocity; F(t)'s acceleration at the centroid as PX4's
+        # acceleration feed-forward (its velocity loop adds it to its own output)
+        acc = acceleration_of(self.motion, t_s, centroid)
+        return TickCommand(t_s, ids, pos, centroid, vel, None, report, acc)

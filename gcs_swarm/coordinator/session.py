@@ -445,9 +445,10 @@ class CoordinatorSession:
         if bad.any():
             pos_ned = self._hold_nonfinite(now_s, ids, bad, vel_ned, pos_ned, rot, origin)
         acc_ned = None
-        if acc is not None and pos_ned is not None:
+        if acc is not None:
             acc_ned = np.einsum("nj,nji->ni", acc, rot)
             acc_ned[~np.isfinite(acc_ned).all(axis=1)] = 0.0  # (a feed-forward: none is safe)
+            acc_ned[bad] = 0.0  # a row held for a fault brakes without one
         yaw_enu = self.loop.yaw_enu_rad()
         yaw_ned = [self._yaw_ned(f, yaw_enu) for f in frames]
         self.fleet.send_many(ids, encode_ned_batch(ids, 1, boot_ms, vel_ned, pos_ned, yaw_ned,

@@ -175,10 +175,10 @@ def encode_ned_batch(
     rows of ``vel_ned_m_s`` (N, 3) and, for position targets, ``pos_ned_m`` (N, 3) (rows with
     NaN position: velocity only), each already in its vehicle's NED; ``yaw_ned_rad`` (N,) each
     vehicle's heading (0 north, + cw; None: left to the vehicle); ``acc_ned_m_s2`` (N, 3) an
-    acceleration feed-forward of the position rows (MAVSDK's set_position_velocity_acceleration
-    mask; None: none). The payloads are packed as one numpy array (float32 fields rounded as
-    struct packs them: the bytes of the pymavlink messages of the same values). ValueError for
-    a non-finite velocity, yaw or acceleration."""
+    acceleration feed-forward of every row (a position row then has MAVSDK's
+    set_position_velocity_acceleration mask; None: none). The payloads are packed as one
+    numpy array (float32 fields rounded as struct packs them: the bytes of the pymavlink
+    messages of the same values). ValueError for a non-finite velocity, yaw or acceleration."""
     if not np.all(np.isfinite(vel_ned_m_s)):
         raise ValueError("non-finite velocity setpoint")
     rows = np.zeros(len(target_systems), _POSITION_TARGET_ROW)
@@ -195,20 +195,19 @@ def encode_ned_batch(
         if not np.all(np.isfinite(yaw)):
             raise ValueError("non-finite yaw setpoint")
         rows["yaw"] = yaw
-    if pos_ned_m is None:
-        rows["type_mask"] = mask_v
-    else:
+    n = len(target_systems)
+    target = np.zeros(n, dtype=bool)
+    if pos_ned_m is not None:
         pos = np.asarray(pos_ned_m, dtype=np.float64).reshape(-1, 3)
         target = ~np.isnan(pos[:, 0])
-        mask = np.where(target, mask_pv, mask_v)
         pos = np.where(target[:, None], pos, 0.0)  # velocity only: x, y, z zero
         rows["x"], rows["y"], rows["z"] = pos[:, 0], pos[:, 1], pos[:, 2]
-        if acc_ned_m_s2 is not None:
-            acc = np.asarray(acc_ned_m_s2, dtype=np.float64).reshape(-1, 3)
-            if not np.all(np.isfinite(acc[target])):
-                raise ValueError("non-finite acceleration setpoint")
-            acc = np.where(target[:, None], acc, 0.0)
-            rows["afx"], rows["afy"], rows["afz"] = acc[:, 0], acc[:, 1], acc[:, 2]
-            mask = np.where(target, mask & ~MASK_IGNORE_ACCELERATION, mask)
-        rows["type_mask"] = mask
+    mask = np.where(target, mask_pv, mask_v)
+    if acc_ned_m_s2 is not None:
+        acc = np.asarray(acc_ned_m_s2, dtype=np.float64).reshape(-1, 3)
+        if not np.all(np.isfinite(acc)):
+            raise ValueError("non-finite acceleration setpoint")
+        rows["afx"], rows["afy"], rows["afz"] = acc[:, 0], acc[:, 1], acc[:, 2]
+        mask = mask & ~MASK_IGNORE_ACCELERATION
+    rows["type_mask"] = mask
     return packed_messages(_POSITION_TARGET, rows)

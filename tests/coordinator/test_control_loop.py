@@ -109,6 +109,22 @@ def test_position_form_targets_centroid_with_region_velocity_feed_forward() -> N
     assert starting.acc_m_s2 == pytest.approx(np.array([[0.0, 1.0, 0.0]] * 2), abs=1e-9)
 
 
+def test_velocity_form_sends_the_law_with_fs_acceleration_as_feed_forward() -> None:
+    verts = frozen_array([[0, 0, 2], [8, 0, 2], [8, 2, 2], [0, 2, 2]])
+    task = PathTask(verts, frozen_array([[0, 0, 2], [0, 38, 2]]), speed_m_s=1.0,
+                    max_accel_m_s2=1.0)
+    start = [[2, 1, 2], [6, 1, 2]]
+    mission = _mission(task, start, form="velocity", u_max=3.5)
+    loop = ControlLoop(mission)
+    pos = {1: np.array(start[0], float), 2: np.array(start[1], float)}
+    cmd = loop.tick(0.5, pos)  # F(t) speeds up north at max_accel 1 m/s^2
+    u = control_input(mission.control, cmd.centroid_m, cmd.pos_m, 50.0)
+    assert cmd.vel_m_s == pytest.approx(u, abs=1e-12)  # the paper's law itself
+    assert cmd.target_m is None
+    assert cmd.acc_m_s2 == pytest.approx(np.array([[0.0, 1.0, 0.0]] * 2), abs=1e-9)
+    assert loop.tick(5.0, pos).acc_m_s2 == pytest.approx(np.zeros((2, 3)), abs=1e-9)
+
+
 def test_velocity_commands_respect_fence_and_u_max_far_outside() -> None:
     start = [[0, -200, 0], [5, -200, 0]]
     mission = _mission(BarrierTask(WALL), start, law="linear")

@@ -108,9 +108,11 @@ def test_a_member_with_stale_position_is_held_out_of_the_partition_until_fresh()
     assert sum("vehicle 2: position telemetry" in t and "held" in t for t in texts) == 1
     assert sum("vehicle 2: position telemetry fresh again" in t for t in texts) == 1
     assert "dropped" not in " ".join(texts)
-    # held meanwhile: position targets (zero velocity, heading north) where it was last seen
-    assert held and all(m.type_mask == 0x09C0 for m in held)
+    # held meanwhile: position targets (zero velocity and acceleration feed-forward, heading
+    # north: MAVSDK's set_position_velocity_acceleration mask) where it was last seen
+    assert held and all(m.type_mask == 0x0800 for m in held)
     assert all(m.yaw == pytest.approx(0.0, abs=1e-5) for m in held)
+    assert all([m.afx, m.afy, m.afz] == [0.0, 0.0, 0.0] for m in held)
     for m in held:
         assert [m.x, m.y, m.z] == pytest.approx(stall["ned"], abs=1e-3)
         assert [m.vx, m.vy, m.vz] == [0.0, 0.0, 0.0]

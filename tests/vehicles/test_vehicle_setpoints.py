@@ -96,25 +96,26 @@ def _batches(draw: st.DrawFn) -> tuple[Any, ...]:
     if draw(st.booleans()):
         pos = np.array(draw(st.lists(_finite, min_size=3 * n, max_size=3 * n))).reshape(n, 3)
         pos[np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))] = np.nan
-        if draw(st.booleans()):
-            acc = np.array(draw(st.lists(_finite, min_size=3 * n, max_size=3 * n))).reshape(n, 3)
+    if draw(st.booleans()):
+        acc = np.array(draw(st.lists(_finite, min_size=3 * n, max_size=3 * n))).reshape(n, 3)
     if draw(st.booleans()):
         yaw = draw(st.lists(_finite, min_size=n, max_size=n))
     return ids, draw(st.integers(0, 255)), draw(st.integers(0, 2**40)), vel, pos, yaw, acc
 
 
 def _reference_messages(ids, comp, t_ms, vel, pos, yaw=None, acc=None):
-    """What encode_ned_batch stands for: pymavlink's own messages with MAVSDK's masks,
-    velocity-only rows (no position, or a NaN one) with x, y, z (and acceleration) zero."""
+    """What encode_ned_batch stands for: pymavlink's own messages with MAVSDK's masks (and
+    PX4's per-axis mix for velocity + acceleration), velocity-only rows (no position, or a
+    NaN one) with x, y, z zero."""
     out = []
     for k, sid in enumerate(ids):
         target = pos is not None and not math.isnan(pos[k][0])
         p = pos[k].tolist() if target else [0.0, 0.0, 0.0]
-        a = acc[k].tolist() if target and acc is not None else [0.0, 0.0, 0.0]
+        a = acc[k].tolist() if acc is not None else [0.0, 0.0, 0.0]
         mask = 0x0DC0 if target else 0x0DC7
         if yaw is not None:
             mask &= ~0x0400  # yaw used
-        if target and acc is not None:
+        if acc is not None:
             mask &= ~0x01C0  # acceleration used
         out.append(mavlink2.MAVLink_set_position_target_local_ned_message(
             t_ms & 0xFFFFFFFF, sid, comp, 1, mask, *p, *vel[k].tolist(), *a,
