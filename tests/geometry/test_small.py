@@ -26,10 +26,14 @@ def _assert_agree(region: PlanarRegion, pts_b: np.ndarray) -> None:
     (mass, moment, edge_len, _), (mass_g, moment_g, _) = _both(region, pts_b)
     area, size = region.area_m2, region.scale_m
     np.testing.assert_allclose(mass, mass_g, rtol=0, atol=1e-9 * area)
-    # centroids (generator + moment / mass) agree to 1e-9 of the region size
+    # centroids (generator + moment / mass) agree to 1e-9 of the region size, plus the
+    # rounding a moment divided by a small mass brings: float64 moments carry ~1e-12 of
+    # area x size (thousands of ulps summed over a cell's edges), so a cell holding a
+    # fraction f of the area has its centroid good to ~1e-12 x size / f
     full = mass_g > 1e-9 * area
-    np.testing.assert_allclose(moment[full] / mass[full, None],
-                               moment_g[full] / mass_g[full, None], rtol=0, atol=1e-9 * size)
+    tol = 1e-9 * size + 1e-12 * size * area / mass_g[full]
+    err = np.abs(moment[full] / mass[full, None] - moment_g[full] / mass_g[full, None])
+    assert np.all(err <= tol[:, None]), (err.max(), mass_g[full] / area)
     np.testing.assert_allclose(mass.sum(), area, rtol=1e-9)
     assert np.all(edge_len >= 0.0)
 
