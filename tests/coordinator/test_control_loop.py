@@ -74,16 +74,21 @@ def test_dropped_vehicle_leaves_the_partition_next_tick_and_can_come_back() -> N
     assert back.centroid_m == pytest.approx(full.centroid_m, abs=1e-9)
 
 
-def test_position_form_targets_centroid_with_region_velocity_feed_forward() -> None:
-    """PX4 flies gain * (target - p) + feed-forward (MPC_XY_P 0.95, MPC_Z_P 1.0): the tick's
-    target and feed-forward make that the law's safe command plus F(t)'s velocity."""
+def _lane(form: str) -> tuple[Mission, ControlLoop, dict[int, np.ndarray]]:
+    """An 8 x 2 m F(0) moving 38 m north (1 m/s, 1 m/s^2), two vehicles in it."""
     verts = frozen_array([[0, 0, 2], [8, 0, 2], [8, 2, 2], [0, 2, 2]])
     task = PathTask(verts, frozen_array([[0, 0, 2], [0, 38, 2]]), speed_m_s=1.0,
                     max_accel_m_s2=1.0)
     start = [[2, 1, 2], [6, 1, 2]]
-    mission = _mission(task, start, form="position", u_max=3.5)
-    loop = ControlLoop(mission)
-    pos = {1: np.array(start[0], float), 2: np.array(start[1], float)}
+    mission = _mission(task, start, form=form, u_max=3.5)
+    return mission, ControlLoop(mission), {1: np.array(start[0], float),
+                                           2: np.array(start[1], float)}
+
+
+def test_position_form_targets_centroid_with_region_velocity_feed_forward() -> None:
+    """PX4 flies gain * (target - p) + feed-forward (MPC_XY_P 0.95, MPC_Z_P 1.0): the tick's
+    target and feed-forward make that the law's safe command plus F(t)'s velocity."""
+    mission, loop, pos = _lane("position")
     px4_gain = np.array([0.95, 0.95, 1.0])
 
     def px4_velocity(cmd):
@@ -110,13 +115,7 @@ def test_position_form_targets_centroid_with_region_velocity_feed_forward() -> N
 
 
 def test_velocity_form_sends_the_law_with_fs_acceleration_as_feed_forward() -> None:
-    verts = frozen_array([[0, 0, 2], [8, 0, 2], [8, 2, 2], [0, 2, 2]])
-    task = PathTask(verts, frozen_array([[0, 0, 2], [0, 38, 2]]), speed_m_s=1.0,
-                    max_accel_m_s2=1.0)
-    start = [[2, 1, 2], [6, 1, 2]]
-    mission = _mission(task, start, form="velocity", u_max=3.5)
-    loop = ControlLoop(mission)
-    pos = {1: np.array(start[0], float), 2: np.array(start[1], float)}
+    mission, loop, pos = _lane("velocity")
     cmd = loop.tick(0.5, pos)  # F(t) speeds up north at max_accel 1 m/s^2
     u = control_input(mission.control, cmd.centroid_m, cmd.pos_m, 50.0)
     assert cmd.vel_m_s == pytest.approx(u, abs=1e-12)  # the paper's law itself
