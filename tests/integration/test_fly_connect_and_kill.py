@@ -50,6 +50,7 @@ def _fly_then_sigkill(tmp_path) -> tuple[dict[int, float], dict[int, float], flo
         fly.wait(10)
         listener = Listener([ports[1] + i for i in range(3)])
         first_rx_wall: float | None = None
+        last_rx_wall = 0.0
         first_s: dict[int, float] = {}
         left_s: dict[int, float] = {}
         start_pos: dict[int, np.ndarray] = {}
@@ -61,8 +62,9 @@ def _fly_then_sigkill(tmp_path) -> tuple[dict[int, float], dict[int, float], flo
             len(left_s) == 3 and all(last_s.get(i, 0) - left_s[i] >= 10.0 for i in left_s)
         ):
             for f in listener.poll():
+                last_rx_wall = time.monotonic()
                 if first_rx_wall is None:
-                    first_rx_wall = time.monotonic()
+                    first_rx_wall = last_rx_wall
                 sid, msg = f.sys_id, f.msg
                 if msg.get_type() == "LOCAL_POSITION_NED":
                     t = msg.time_boot_ms / 1000.0
@@ -77,7 +79,11 @@ def _fly_then_sigkill(tmp_path) -> tuple[dict[int, float], dict[int, float], flo
                     left_s[sid] = last_s[sid]
         assert set(left_s) == {1, 2, 3}, f"still in OFFBOARD: {set(first_s) - set(left_s)}"
         assert first_rx_wall is not None
-        return first_s, left_s, (first_rx_wall - killed_wall) * SPEED, max_drift
+        # the kill -> first message wall time in sim time, at the rate the simulator really
+        # ran while we listened (a loaded machine runs it below --speed; never above it)
+        rate = min(SPEED, (max(last_s.values()) - min(first_s.values()))
+                   / max(last_rx_wall - first_rx_wall, 1e-9))
+        return first_s, left_s, (first_rx_wall - killed_wall) * rate, max_drift
     finally:
         if listener is not None:
             listener.close()
