@@ -150,6 +150,26 @@ class DelaunayCache:
         return simp, nbr, degenerate
 
 
+#: `triangulation_points`' grid step, as a power of two times the points' spread (~1e-12)
+SNAP_BITS = 40
+
+
+def triangulation_points(pts: FloatArray) -> FloatArray:
+    """pts (N, 2) rounded to a grid of 2^-40 of their spread (a power of two: exact), for
+    the triangulation only (the edges and moments use pts as they are). A row of vehicles
+    straight to the last bit in the mission frame is bent by ~1e-15 m in rotating to {B}
+    (a formation, the benchmark's grid); rounded, it is straight again, and the repair
+    (`DelaunayCache`) keeps Qhull's flat triangles along it instead of failing every other
+    tick. A triangulation of points moved by 1e-12 of their spread is a Delaunay one of pts
+    to that rounding: it can differ only in pairs whose Voronoi edge has no length."""
+    spread = float(np.ptp(pts, axis=0).max()) if len(pts) else 0.0
+    if not np.isfinite(spread) or spread <= 0.0:
+        return pts
+    step = 2.0 ** (np.floor(np.log2(spread)) - SNAP_BITS)
+    out: FloatArray = np.round(pts / step) * step
+    return out
+
+
 def candidates(
     pts: FloatArray, pairs_fn: PairsFn = delaunay_pairs, cache: DelaunayCache | None = None,
     repair: RepairFn | None = None,
@@ -162,14 +182,15 @@ def candidates(
     if n <= SMALL_N:
         i, j = np.triu_indices(n, k=1)
         return i, j, np.broadcast_to(np.arange(n), (len(i), n)), False
+    tri_pts = triangulation_points(pts)
     if cache is not None:
-        got = cache.triangulate(pts, repair)
+        got = cache.triangulate(tri_pts, repair)
         if got is None:
             return _collinear_candidates(pts)
         simp, nbr, degenerate = got
         ei, ej, cand = pairs_fn(simp, nbr)
         return ei, ej, cand, degenerate
-    tri = delaunay(pts)
+    tri = delaunay(tri_pts)
     if tri is None:
         return _collinear_candidates(pts)
     ei, ej, cand = pairs_fn(tri.simplices, tri.neighbors)

@@ -12,6 +12,7 @@ from geom_strategies import generators_in_box, regions
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import Delaunay
+from scipy.spatial.transform import Rotation
 
 from gcs_swarm.geometry import jit
 from gcs_swarm.geometry.moments import cell_moments
@@ -69,19 +70,25 @@ def test_repaired_triangulation_gives_the_fresh_partition_exactly(nb, region, n,
     assert cache.repaired + cache.rebuilt > 0
 
 
-def test_a_drifting_grid_is_served_by_the_repair(nb):
+@pytest.mark.parametrize("posed", [False, True], ids=["mission frame", "rotated frame"])
+def test_a_drifting_grid_is_served_by_the_repair(nb, posed):
     """The benchmark's formation (a 2 m grid, exact rows: collinear hull sides, cocircular
     squares broken by a small sway that moves points on and off the hull): the ticks repair
     the last triangulation (flips, hull triangles dropped and added), Qhull runs on the first
-    only; every tick equals the fresh partition."""
+    only; every tick equals the fresh partition. In a rotated region the rows reach {B} bent
+    by rounding (~1e-15 m): rounded for the triangulation they are straight again, and the
+    repair still serves every tick (without it, Qhull ran every other tick)."""
     n, side = 100, 10
-    region = PlanarRegion(np.array([[0, 0, 2], [20, 0, 2], [20, 20, 2], [0, 20, 2]], float))
+    outline = np.array([[0, 0, 2], [20, 0, 2], [20, 20, 2], [0, 20, 2]], float)
     k = np.arange(n)
     grid = np.column_stack([2.0 * (k // side) + 1.0, 2.0 * (k % side) + 1.0, np.full(n, 2.0)])
+    rot = (Rotation.from_euler("xyz", [0.3, 0.7, 1.1]).as_matrix() if posed else np.eye(3))
+    region = PlanarRegion(outline @ rot.T)
     cache = DelaunayCache()
     for tick in range(200):
         pos = grid.copy()
         pos[:, 0] += 0.01 * np.sin(0.02 * tick + k)
+        pos = pos @ rot.T
         _assert_identical(partition_swarm(region, pos, want_cells=False, delaunay=cache),
                           partition_swarm(region, pos, want_cells=False))
     assert cache.rebuilt == 1 and cache.repaired == 199
