@@ -9,17 +9,17 @@ BATTERY_STATUS 1 Hz, GPS_GLOBAL_ORIGIN 0.5 Hz; with ``--form attitude``: LOCAL_P
 ATTITUDE_QUATERNION at 50 Hz), each vehicle armed, in the air and in OFFBOARD. The coordinator
 process is `fly`'s: the same `FlyApp` (udpin transport, `CoordinatorCore` with its parsers,
 wanted ids and path table, the same `CoordinatorSession`), put straight into the RUN phase
-(MAVLink start-up is not what is measured), its timer run at 50 Hz on the monotonic clock as
-`fly` runs it.
+(MAVLink start-up is not what is measured), run by `fly`'s own free-running control loop
+(`FlyApp._free`: 50 Hz on the monotonic clock, each tick's telemetry read just before it).
 
 Measured over the window: CPU of the coordinator process (time.process_time: socket reads,
 parsing, the session's state updates, partition, control law, safety layer, encoding and
-sending) as a share of one core, and its user / system split (getrusage); tick time (phase
-step + partition + control + encode + send) p50/p99; telemetry lost = datagrams the generator
-sent minus those the coordinator's sockets received; setpoints per vehicle per second;
-wake-ups per second (voluntary context switches: the event loop going back to sleep).
-A loaded machine shows up as fewer than 50 ticks/s and telemetry lost: such a run measures
-the machine, not the coordinator.
+sending) as a share of one core, and its user / system split (getrusage); tick time
+(`FlyApp.tick`: phase step + partition + control + encode + send) p50/p99; telemetry lost =
+datagrams the generator sent minus those the coordinator's sockets received; setpoints per
+vehicle per second; wake-ups per second (voluntary context switches: the event loop going
+back to sleep). A loaded machine shows up as fewer than 50 ticks/s and telemetry lost: such
+a run measures the machine, not the coordinator.
 """
 
 from __future__ import annotations
@@ -236,36 +236,30 @@ def run_one(n: int, form: str, duration_s: float, warmup_s: float,
         for plan in ph.plans.values():
             plan.state, plan.was_member = VehicleState.MEMBER, True
         ph.phase, ph.run_start_s = Phase.RUN, clock.now_s()
-        core = app.core
         ticks: list[float] = []
-        start_wall = time.monotonic() + warmup_s
-        end_wall = start_wall + duration_s
-        cpu0 = sp0 = None
+        measuring = False
+        fly_tick = app.tick
+
+        def timed_tick(now_s: float) -> None:  # fly's own tick, timed
+            t0 = time.perf_counter()
+            fly_tick(now_s)
+            if measuring:
+                ticks.append(time.perf_counter() - t0)
+
+        app.tick = timed_tick  # type: ignore[method-assign]
+        control = asyncio.get_running_loop().create_task(app._free())  # fly's control loop
+        await asyncio.sleep(warmup_s)
+        cpu0, sp0 = time.process_time(), session.stats.setpoints
         ru0 = resource.getrusage(resource.RUSAGE_SELF)
-        while True:
-            wall = time.monotonic()
-            if cpu0 is None and wall >= start_wall:
-                cpu0, sp0 = time.process_time(), session.stats.setpoints
-                ru0 = resource.getrusage(resource.RUSAGE_SELF)
-                profiler.start()
-            if wall >= end_wall:
-                profiler.stop()
-                break
-            # as FlyApp._free: run the core's timer when the clock reaches it, then send
-            now, due = clock.now_s(), core.next_timer()
-            if due is not None and now >= due:
-                t0 = time.perf_counter()
-                core.handle_timer(now)
-                app.flush()
-                dt = time.perf_counter() - t0
-                if cpu0 is not None:
-                    ticks.append(dt)
-                continue
-            wait = clock.wall_s(due - now) if due is not None else 0.5
-            await asyncio.sleep(min(max(wait, 0.0), 0.5))
-        cpu = time.process_time() - (cpu0 or 0.0)
+        measuring = True
+        profiler.start()
+        await asyncio.sleep(duration_s)
+        profiler.stop()
+        measuring = False
+        cpu = time.process_time() - cpu0
         ru1 = resource.getrusage(resource.RUSAGE_SELF)
-        setpoints = session.stats.setpoints - (sp0 or 0)
+        setpoints = session.stats.setpoints - sp0
+        control.cancel()
         lost_ph = [sid for sid, p in ph.plans.items() if not p.active]
         # drain what is still in flight, then compare counts
         gen_end = time.monotonic() + 10.0

@@ -63,6 +63,11 @@ REPLAN_WAIT_WALL_S = 120.0
 #: lockstep: largest datagram of joined packets to the simulator, bytes (an Ethernet MTU less
 #: the IP and UDP headers: a ``--connect``ed ``sim-bridge --lockstep`` may be on a network)
 COALESCE_MAX_BYTES = 1472
+#: free-running: when the next tick is at most this many wall seconds away, datagrams wait in
+#: the kernel and are read just before it (one wake-up per tick, not one per datagram or two:
+#: half the coordinator's CPU at 100 vehicles was waking up). Bounded so that a slow tick rate
+#: cannot hold more than the sockets' buffers take (250 vehicles' streams for 50 ms, ~1 MB).
+HOLD_READS_WALL_S = 0.05
 fly_log = logging.getLogger("gcs_swarm.fly")
 
 
@@ -148,21 +153,40 @@ class FlyApp:
             await asyncio.sleep(VIEW_PERIOD_S)
         view()
 
+    def tick(self, now_s: float) -> None:
+        """Run the core's timer at ``now_s`` (mission clock) and send what it queued."""
+        self.core.handle_timer(now_s)
+        self.flush()
+
     async def _free(self) -> None:
         """Free-running: tick whenever the clock reaches the core's timer. Between ticks
         the wait is the wall time the remaining mission time takes, re-read after every wake
         (a clock that follows a lagging simulator stretches it); the core skips missed ticks,
-        never bursts them."""
+        never bursts them. A tick close ahead holds the datagrams until it (HOLD_READS_WALL_S)
+        and reads them all first, so it still sees everything that arrived before it."""
         core, clock = self.core, self.clock
-        while not core.finished:
-            now = clock.now_s()
-            due = core.next_timer()
-            if due is not None and now >= due:
-                core.handle_timer(now)
-                self.flush()
-                continue
-            wait = clock.wall_s(due - now) if due is not None else REGRANT_WALL_S
-            await asyncio.sleep(min(max(wait, 0.0), REGRANT_WALL_S))
+        held = False
+        try:
+            while not core.finished:
+                due = core.next_timer()
+                if held:
+                    for t in self.transports:
+                        t.read_pending()
+                now = clock.now_s()
+                if due is not None and now >= due:
+                    self.tick(now)
+                    continue
+                wait = clock.wall_s(due - now) if due is not None else REGRANT_WALL_S
+                hold = due is not None and wait <= HOLD_READS_WALL_S
+                if hold != held:
+                    for t in self.transports:
+                        t.hold_reads(hold)
+                    held = hold
+                await asyncio.sleep(min(max(wait, 0.0), REGRANT_WALL_S))
+        finally:
+            if held:
+                for t in self.transports:
+                    t.hold_reads(False)
 
     async def _lockstep(self) -> None:
         """Lockstep: tick as soon as the simulator has stepped to the next tick, then send

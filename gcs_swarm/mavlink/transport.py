@@ -55,6 +55,15 @@ class Transport:
         """Send each (bytes, peer) in order (``peer``: an address, or None on a stream)."""
         raise NotImplementedError
 
+    def hold_reads(self, hold: bool) -> None:
+        """``hold``: stop delivering bytes as they arrive, until `read_pending` (a caller
+        about to tick reads a tick's telemetry in one go); False: deliver as they arrive.
+        Transports that cannot hold (streams, devices) keep delivering."""
+
+    def read_pending(self) -> None:
+        """Deliver whatever has arrived and is held (nothing for transports that cannot
+        hold)."""
+
     async def close(self) -> None:
         """Close (idempotent)."""
         raise NotImplementedError
@@ -105,6 +114,17 @@ class UdpTransport(Transport):
         drops = sock.send_drops - before
         self.tx_drops += drops
         self.tx_packets += len(batch) - drops
+
+    def hold_reads(self, hold: bool) -> None:
+        if self._sock is not None:
+            if hold:
+                self._sock.pause_reading()
+            else:
+                self._sock.resume_reading()
+
+    def read_pending(self) -> None:
+        if self._sock is not None:
+            self._sock.read_pending()
 
     async def close(self) -> None:
         if self._sock is not None:

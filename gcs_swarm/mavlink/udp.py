@@ -1,7 +1,10 @@
 """A cheap asyncio UDP socket: non-blocking, read in batches from ``loop.add_reader``.
 
 A standard asyncio datagram endpoint costs ~16 us per datagram on the reference machine; reading
-with ``recvfrom`` until EAGAIN from one reader callback costs ~2 us.
+with ``recvfrom`` until EAGAIN from one reader callback costs ~2 us. A caller that knows when it
+needs the datagrams (a control loop about to tick) can stop the wake-ups (`pause_reading`)
+and read what the kernel holds in one go (`read_pending`): one wake-up per tick instead of one
+per datagram or two.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ class DatagramSocket:
         self._sock = sock
         self._on_datagram = on_datagram
         self._loop: asyncio.AbstractEventLoop | None = None
+        self._reading = False
         self.rx_datagrams = 0
         self.tx_datagrams = 0
         self.send_drops = 0
@@ -59,9 +63,29 @@ class DatagramSocket:
     def start(self, loop: asyncio.AbstractEventLoop | None = None) -> None:
         """Start delivering datagrams (must be called from within the event loop)."""
         self._loop = loop or asyncio.get_running_loop()
-        self._loop.add_reader(self._sock.fileno(), self._read_ready)
+        self.resume_reading()
 
-    def _read_ready(self) -> None:
+    def pause_reading(self) -> None:
+        """Stop delivering datagrams as they arrive; they wait in the kernel's buffer (1 MiB
+        asked for) until `read_pending` or `resume_reading`."""
+        if self._reading and self._loop is not None:
+            self._loop.remove_reader(self._sock.fileno())
+            self._reading = False
+
+    def resume_reading(self) -> None:
+        """Deliver datagrams as they arrive again (after `pause_reading`)."""
+        if not self._reading and self._loop is not None:
+            self._loop.add_reader(self._sock.fileno(), self._read_ready)
+            self._reading = True
+
+    def read_pending(self) -> None:
+        """Deliver every datagram the kernel holds now, whether or not reading is paused."""
+        if self._loop is not None:
+            while self._read_ready():
+                pass
+
+    def _read_ready(self) -> bool:
+        """Deliver up to MAX_BATCH datagrams; True if the batch filled (more may wait)."""
         recvfrom = self._sock.recvfrom
         handler = self._on_datagram
         received = 0
@@ -70,7 +94,7 @@ class DatagramSocket:
                 try:
                     data, addr = recvfrom(_RECV_BYTES)
                 except (BlockingIOError, InterruptedError):
-                    return
+                    return False
                 except OSError:
                     # e.g. ECONNREFUSED from an earlier send to a closed port (ICMP): not fatal
                     continue
@@ -78,6 +102,7 @@ class DatagramSocket:
                 handler(data, addr[:2])
         finally:
             self.rx_datagrams += received
+        return True
 
     def sendto(self, data: bytes, addr: Address) -> None:
         """Send one datagram without blocking (dropped and counted if the buffer is full)."""
@@ -105,7 +130,7 @@ class DatagramSocket:
 
     def close(self) -> None:
         """Stop reading and close the socket (idempotent)."""
-        if self._loop is not None and self._sock.fileno() >= 0:
-            self._loop.remove_reader(self._sock.fileno())
+        if self._sock.fileno() >= 0:
+            self.pause_reading()
         self._loop = None
         self._sock.close()

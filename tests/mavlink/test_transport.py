@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import os
 import pty
+import select
 import socket
 from collections.abc import Callable, Hashable
 
@@ -18,6 +19,7 @@ from gcs_swarm.mavlink.transport import (
     UdpTransport,
     make_transport,
 )
+from gcs_swarm.mavlink.udp import MAX_BATCH
 
 TIMEOUT_S = 5.0
 Received = list[tuple[bytes, Hashable]]
@@ -77,6 +79,36 @@ async def test_udpin_delivers_each_datagram_with_its_source_and_sends_in_order()
     finally:
         for sock in peers.values():
             sock.close()
+        await t.close()
+
+
+async def test_held_udp_reads_wait_in_the_kernel_until_read_pending_delivers_all_in_order(
+) -> None:
+    """What `fly` does before a tick close ahead: datagrams are not delivered as they come
+    (no wake-up each) but all at once, in arrival order, more than one reader batch of them;
+    released, delivery as they come resumes."""
+    got, on_bytes = _collector()
+    t = make_transport("udpin://127.0.0.1:0", on_bytes)
+    await t.open()
+    peer = _udp_peer()
+    try:
+        t.hold_reads(True)
+        packer = Packer(7, 1)
+        sent = [packer.pack(packer.mav.system_time_encode(k, k)) for k in range(3 * MAX_BATCH)]
+        for raw in sent:
+            peer.sendto(raw, t.local_address)
+        fd = t._sock._sock.fileno()  # type: ignore[union-attr]
+        assert select.select([fd], [], [], TIMEOUT_S)[0]  # the kernel holds them
+        for _ in range(3):  # event-loop turns: a live reader would have been called
+            await asyncio.sleep(0)
+        assert got == []
+        t.read_pending()
+        assert [d for d, _ in got] == sent
+        t.hold_reads(False)
+        peer.sendto(sent[0], t.local_address)
+        await _until(lambda: len(got) == len(sent) + 1)
+    finally:
+        peer.close()
         await t.close()
 
 
