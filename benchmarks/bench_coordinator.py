@@ -4,13 +4,14 @@
 
 A generator process sends each vehicle's telemetry from its own source port (system ids 1..N,
 skipping the coordinator's 245) at the rates `fly` requests (LOCAL_POSITION_NED 30 Hz,
-SYS_STATUS and EXTENDED_SYS_STATE 2 Hz, ATTITUDE and ATTITUDE_TARGET 5 Hz, HEARTBEAT and
-BATTERY_STATUS 1 Hz, GPS_GLOBAL_ORIGIN 0.5 Hz; with ``--form attitude``: LOCAL_POSITION_NED and
-ATTITUDE_QUATERNION at 50 Hz), each vehicle armed, in the air and in OFFBOARD. The coordinator
-process is `fly`'s: the same `FlyApp` (udpin transport, `CoordinatorCore` with its parsers,
-wanted ids and path table, the same `CoordinatorSession`), put straight into the RUN phase
-(MAVLink start-up is not what is measured), run by `fly`'s own free-running control loop
-(`FlyApp._free`: 50 Hz on the monotonic clock, each tick's telemetry read just before it).
+SYS_STATUS and EXTENDED_SYS_STATE 2 Hz, ATTITUDE, ATTITUDE_TARGET and GLOBAL_POSITION_INT 5 Hz,
+HEARTBEAT and BATTERY_STATUS 1 Hz, GPS_GLOBAL_ORIGIN 0.5 Hz; with ``--form attitude``:
+LOCAL_POSITION_NED and ATTITUDE_QUATERNION at 50 Hz), each vehicle armed, in the air and in
+OFFBOARD. The coordinator process is `fly`'s: the same `FlyApp` (udpin transport,
+`CoordinatorCore` with its parsers, wanted ids and path table, the same `CoordinatorSession`),
+put straight into the RUN phase (MAVLink start-up is not what is measured), run by `fly`'s own
+free-running control loop (`FlyApp._free`: 50 Hz on the monotonic clock, each tick's telemetry
+read just before it).
 
 Measured over the window: CPU of the coordinator process (time.process_time: socket reads,
 parsing, the session's state updates, partition, control law, safety layer, encoding and
@@ -126,6 +127,10 @@ def _generator(n: int, port: int, form: str, duration_s: float, sent: Any) -> No
         (0.2, lambda i, t: mavlink2.MAVLink_attitude_message(t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
         (0.2, lambda i, t: mavlink2.MAVLink_attitude_target_message(
             t, 0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.59)),
+        # for flight.tlog's track (QGroundControl's replay)
+        (0.2, lambda i, t: mavlink2.MAVLink_global_position_int_message(
+            t, round(lat * 1e7), round(lon * 1e7), round((alt + 2.0) * 1e3), 2000, 0, 0, 0,
+            0)),
     ]
     if att:
         streams.append((1.0 / 50.0, lambda i, t: mavlink2.MAVLink_attitude_quaternion_message(

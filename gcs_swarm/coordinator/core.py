@@ -39,11 +39,12 @@ WANTED_IDS = CONSUMED_MESSAGE_IDS | {COMMAND_ACK, PARAM_VALUE, SIM_LOCKSTEP_STAT
 #: telemetry streams requested from each vehicle (message id -> rate Hz; 0 = switch off a
 #: stream PX4 sends by default that the coordinator never reads: parsing is most of its cost;
 #: the velocity and position forms need no attitude). ATTITUDE and ATTITUDE_TARGET come at a
-#: low rate for flight.tlog only (attitude.png and thrust.png; not decoded here).
+#: low rate for flight.tlog only (attitude.png and thrust.png; not decoded here), and so does
+#: GLOBAL_POSITION_INT: the track QGroundControl draws when it replays the tlog.
 PLOT_STREAM_HZ = 5.0
 STREAM_RATES_HZ = {32: 30.0, 1: 2.0, 245: 2.0, 242: 0.5, 49: 0.5, 147: 1.0,
-                   30: PLOT_STREAM_HZ, 83: PLOT_STREAM_HZ,
-                   31: 0.0, 33: 0.0, 74: 0.0, 141: 0.0, 85: 0.0, 24: 0.0, 230: 0.0, 2: 0.0}
+                   30: PLOT_STREAM_HZ, 83: PLOT_STREAM_HZ, 33: PLOT_STREAM_HZ,
+                   31: 0.0, 74: 0.0, 141: 0.0, 85: 0.0, 24: 0.0, 230: 0.0, 2: 0.0}
 #: the attitude form closes the loop on position, velocity and attitude at its own >= 50 Hz
 ATTITUDE_STREAM_RATES_HZ = {**STREAM_RATES_HZ, 32: 50.0, 31: 50.0}
 #: asked for once at connection (MAV_CMD_REQUEST_MESSAGE): the vehicle's origin and home,

@@ -57,18 +57,27 @@ def test_barrier_mission_flies_end_to_end(tmp_path) -> None:
     log = mavutil.mavlink_connection(str(out / "flight.tlog"))
     counts: Counter[str] = Counter()
     last_hb: dict[int, int] = {}
+    track_ms: dict[int, list[int]] = {}  # GLOBAL_POSITION_INT.time_boot_ms per vehicle
     while (m := log.recv_match()) is not None:
         counts[m.get_type()] += 1
         if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
             last_hb[m.get_srcSystem()] = m.base_mode
+        if m.get_type() == "GLOBAL_POSITION_INT":
+            track_ms.setdefault(m.get_srcSystem(), []).append(m.time_boot_ms)
     # at 20 Hz for >= 10 s to 3 vehicles
     assert counts["SET_POSITION_TARGET_LOCAL_NED"] >= 3 * 20 * 10
     assert counts["LOCAL_POSITION_NED"] >= 3 * 10 * 10
     # land at the end: every vehicle disarmed before the simulator was stopped
     assert set(last_hb) == {1, 2, 3}
     assert all(not (mode & 128) for mode in last_hb.values())
-    # the streams it never reads were switched off
-    assert counts["GLOBAL_POSITION_INT"] < 50
+    # the track QGroundControl replays: every vehicle's GLOBAL_POSITION_INT at >= 2 Hz (the
+    # issue's floor) from its first to the end; at the 5 Hz asked for, not PX4's default 50
+    assert set(track_ms) == {1, 2, 3}
+    for ms in track_ms.values():
+        assert np.diff(ms).max() <= 500
+        assert ms[-1] - ms[0] >= 10_000  # the whole flight, not only the start
+        rate_hz = (len(ms) - 1) / ((ms[-1] - ms[0]) / 1000.0)
+        assert 2.0 <= rate_hz < 10.0
 
 
 def test_outputs_follow_the_telemetry_positions(tmp_path) -> None:
