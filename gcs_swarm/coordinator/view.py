@@ -1,6 +1,12 @@
 """The terminal view of a `fly` run (rich): phase, task progress, one row per vehicle (mode,
 armed, battery, link age, distance to its centroid, warnings) and the mission log.
 
+It fits the terminal, down to 80 x 24: one header line, a progress bar that ends at 100 %,
+vehicle columns dropped by priority when the rows would not fit (`COLUMN_PRIORITY`), rows
+beyond the height summed up in one line (vehicles with warnings first), log lines cut at the
+edge rather than wrapped. The mission log is printed once, when the view ends (the live
+display's last frame leaves it out).
+
 On a terminal it is a `rich.live.Live` display refreshed by the app; otherwise (pipes, CI
 logs) each new mission event is printed as one line. A quiet console prints nothing.
 
@@ -32,6 +38,14 @@ from .phases import Phase
 from .session import CoordinatorSession
 
 LOG_LINES = 6
+#: vehicle columns, in display order, with the priority to keep each (0: kept longest)
+COLUMN_PRIORITY = {"id": 0, "mode": 1, "armed": 5, "battery": 2, "link age": 3,
+                   "to centroid": 6, "warnings": 4}
+COLUMN_GAP = 2  # spaces between table columns
+WARNINGS_MIN_WIDTH = 12  # the warnings column takes the rest of the line, at least this
+#: lines of the display besides the vehicle rows: header, progress bar, table header, the
+#: "more vehicles" line and the log
+FIXED_LINES = 4 + LOG_LINES
 LINE_QUEUE = 1000  # event lines waiting for the terminal before new ones are dropped
 EXIT_WAIT_S = 2.0  # wall seconds leaving the view waits for a terminal that does not read
 
@@ -65,7 +79,7 @@ class FlyView:
 
     def __exit__(self, *exc: object) -> None:
         if self._live is not None:
-            self._frame = self.render()
+            self._frame = self.render(with_log=False)  # the log follows once, in full
             _bounded(self._live.stop)
             self._live = None
         self._queue_new_events()
@@ -95,7 +109,7 @@ class FlyView:
             style = {"warning": "yellow", "error": "red"}.get(e.level, "")
             line = Text(f"{e.t_s:8.2f} s  {e.phase.value:<9} {e.text}", style)
             if self._writer is None:  # outside ``with``: print here
-                self.console.print(line)
+                self.console.print(line, soft_wrap=True)
                 continue
             try:
                 self._lines.put_nowait(line)
@@ -110,53 +124,80 @@ class FlyView:
             if self._dropped > shown_dropped:
                 self.console.print(Text(f"({self._dropped - shown_dropped} event lines not "
                                         "shown: the terminal was not reading; fly.log has "
-                                        "them)", "yellow"))
+                                        "them)", "yellow"), soft_wrap=True)
                 shown_dropped = self._dropped
-            self.console.print(line)
+            self.console.print(line, soft_wrap=True)  # the terminal wraps, not rich at 80
         if self._dropped > shown_dropped:
             self.console.print(Text(f"({self._dropped - shown_dropped} event lines not shown: "
                                     "the terminal was not reading; fly.log has them)", "yellow"))
 
-    def render(self) -> RenderableType:
-        """The whole display for the current state."""
+    def render(self, *, with_log: bool = True) -> RenderableType:
+        """The whole display for the current state, fitted to the console's size."""
         s, now = self.session, self.now_s()
         ph = s.phases
-        frac, length_s = 0.0, ph.task_length_s
-        if ph.phase is Phase.RUN or ph.completed:
-            frac = min(1.0, ph.task_time_s(now) / length_s) if not ph.completed else 1.0
-        head = Text.assemble((f"{s.mission.name}  ", "bold"), ("phase ", ""),
-                             (ph.phase.value.upper(), "bold cyan"),
-                             f"   mission time {now:7.1f} s   task {ph.task_time_s(now):6.1f}"
-                             f" / {length_s:.0f} s")
-        bar = ProgressBar(total=1.0, completed=frac, width=60)
-        return Group(head, bar, self._table(now), self._log())
+        width, height = self.console.width, self.console.height
+        length_s = ph.task_length_s
+        task_s = min(ph.task_time_s(now), length_s)  # a task that runs over still ends at 100 %
+        frac = 1.0 if ph.completed else (
+            min(1.0, task_s / length_s) if ph.phase is Phase.RUN and length_s > 0 else 0.0)
+        tail = (f"  {ph.phase.value.upper()}  mission {now:.1f} s  task {task_s:.1f}/"
+                f"{length_s:.0f} s")
+        name = _cut(s.mission.name, max(width - len(tail), 8))
+        head = Text.assemble((name, "bold"), (tail, "bold cyan"), no_wrap=True,
+                             overflow="ellipsis")
+        pct = f" {100.0 * frac:3.0f} %"
+        bar = Table.grid()
+        bar.add_row(ProgressBar(total=1.0, completed=frac, width=max(width - len(pct), 10)),
+                    Text(pct, no_wrap=True))
+        rows = max(height - FIXED_LINES, 1) if with_log else max(height - 4, 1)
+        parts: list[RenderableType] = [head, bar, *self._table(now, width, rows)]
+        if with_log:
+            parts.append(self._log())
+        return Group(*parts)
 
-    def _table(self, now: float) -> Table:
+    def _table(self, now: float, width: int, max_rows: int) -> list[RenderableType]:
+        """The vehicle table (columns that fit ``width``, at most ``max_rows`` rows) and, if
+        rows were left out, the line that says how many."""
         s = self.session
-        t = Table(box=None, pad_edge=False, header_style="bold")
-        for col in ("id", "mode", "armed", "battery", "link age", "to centroid", "warnings"):
-            t.add_column(col)
         dist: dict[int, float] = {}
         cmd = s.stats.last_command
         if cmd is not None:
             d = np.linalg.norm(cmd.centroid_m - cmd.pos_m, axis=1)
             dist = {sid: float(d[k]) for k, sid in enumerate(cmd.sys_ids)}
+        cells: list[dict[str, str]] = []
         for sid in sorted(s.fleet.vehicles):
             v = s.fleet.vehicles[sid]
             plan = s.phases.plans.get(sid)
             pct = v.battery.remaining_pct
             age = v.link_age_s(now)
-            warn = "" if plan is None or plan.dropped is None else plan.dropped
-            t.add_row(str(sid), v.mode.value, "yes" if v.armed else "no",
-                      "?" if pct is None else f"{pct:.0f} %",
-                      f"{age:.1f} s" if np.isfinite(age) else "-",
-                      f"{dist[sid]:.2f} m" if sid in dist else "-",
-                      Text(warn, "yellow"))
-        return t
+            cells.append({
+                "id": str(sid), "mode": v.mode.value, "armed": "yes" if v.armed else "no",
+                "battery": "?" if pct is None else f"{pct:.0f} %",
+                "link age": f"{age:.1f} s" if np.isfinite(age) else "-",
+                "to centroid": f"{dist[sid]:.2f} m" if sid in dist else "-",
+                "warnings": "" if plan is None or plan.dropped is None else plan.dropped})
+        cells.sort(key=lambda c: c["warnings"] == "")  # warnings first (stable: by id)
+        shown, hidden = cells[:max_rows], len(cells) - max_rows
+        if hidden > 0:  # the summary line takes a row's place
+            shown, hidden = cells[:max_rows - 1], hidden + 1
+        columns = _fitting_columns(shown, width)
+        t = Table(box=None, pad_edge=False, padding=(0, COLUMN_GAP // 2),
+                  header_style="bold", show_edge=False)
+        for col, w in columns.items():
+            t.add_column(col, width=w, no_wrap=True, overflow="ellipsis")
+        for c in shown:
+            t.add_row(*(Text(c[col], "yellow") if col == "warnings" else c[col]
+                        for col in columns))
+        out: list[RenderableType] = [t]
+        if hidden > 0:
+            out.append(Text(f"... and {hidden} more vehicles (fly.log and summary.json "
+                            "have them)", "dim", no_wrap=True, overflow="ellipsis"))
+        return out
 
-    def _log(self) -> Text:
+    def _log(self) -> Group:
         events = self.session.phases.events[-LOG_LINES:]
-        return Text("\n".join(f"{e.t_s:8.2f} s  {e.text}" for e in events), "dim")
+        return Group(*(Text(f"{e.t_s:8.2f} s  {e.text}", "dim", no_wrap=True,
+                            overflow="ellipsis") for e in events))
 
     def final(self, summary: dict[str, Any], out: Path) -> None:
         """The closing line: outcome and headline numbers."""
@@ -170,6 +211,29 @@ class FlyView:
             f"{num('coverage_fraction', '.3f')}, min separation {num('min_separation_m', '.2f')}"
             f" m, max speed {num('max_speed_mps', '.2f')} m/s, lost "
             f"{summary.get('vehicles_lost')}; outputs in {out}", highlight=False)
+
+
+def _fitting_columns(rows: list[dict[str, str]], width: int) -> dict[str, int]:
+    """Column name -> width, in display order: the columns of highest priority whose cells
+    fit ``width`` with COLUMN_GAP between them; the warnings column, if kept, takes what is
+    left of the line (at least WARNINGS_MIN_WIDTH)."""
+    need = {col: max([len(col), *(len(r[col]) for r in rows)]) for col in COLUMN_PRIORITY}
+    need["warnings"] = min(need["warnings"], WARNINGS_MIN_WIDTH)
+    kept = sorted(COLUMN_PRIORITY, key=COLUMN_PRIORITY.__getitem__)
+    while len(kept) > 1 and sum(need[c] for c in kept) + COLUMN_GAP * (len(kept) - 1) > width:
+        kept.pop()
+    cols = {c: need[c] for c in COLUMN_PRIORITY if c in kept}  # display order
+    if "warnings" in cols:
+        rest = width - sum(cols.values()) - COLUMN_GAP * (len(cols) - 1)
+        cols["warnings"] += max(rest, 0)
+    elif len(cols) == 1:
+        cols = {c: min(w, width) for c, w in cols.items()}
+    return cols
+
+
+def _cut(text: str, width: int) -> str:
+    """``text`` within ``width`` characters (an ellipsis marks a cut)."""
+    return text if len(text) <= width else text[: max(width - 1, 0)] + "…"
 
 
 def _bounded(fn: Callable[[], None], timeout_s: float = EXIT_WAIT_S) -> None:
