@@ -60,6 +60,8 @@ def read_boundary(path: Path, name: str | None = None, role: str | None = None) 
 
 def _read_bytes(path: Path) -> bytes:
     try:
+        if path.exists() and not path.is_dir() and not path.is_file():
+            raise BoundaryImportError("is not a regular file (a named pipe or a device)")
         with path.open("rb") as handle:
             raw = handle.read(_MAX_FILE_BYTES + 1)
     except FileNotFoundError:
@@ -80,6 +82,8 @@ def _json(raw: bytes) -> Any:
         raise BoundaryImportError("not UTF-8 text") from None
     except json.JSONDecodeError as exc:
         raise BoundaryImportError(f"not valid JSON: {exc.msg} at line {exc.lineno}") from None
+    except RecursionError:
+        raise BoundaryImportError("JSON nested too deeply for a boundary file") from None
 
 
 def _number_pair(point: object, order: str, where: str) -> LatLon:
@@ -186,7 +190,12 @@ def _kml_inside_kmz(raw: bytes) -> bytes:
                 raise BoundaryImportError("the KMZ archive holds no .kml file")
             # Google Earth writes doc.kml; otherwise the first KML in the archive.
             chosen = "doc.kml" if "doc.kml" in kml_names else kml_names[0]
-            return archive.read(chosen)
+            with archive.open(chosen) as member:  # bounded: a zip bomb stops at the limit
+                kml = member.read(_MAX_FILE_BYTES + 1)
+            if len(kml) > _MAX_FILE_BYTES:
+                raise BoundaryImportError(f"the KML inside the KMZ is too large for a field "
+                                          f"boundary (> {_MAX_FILE_BYTES // 1_000_000} MB)")
+            return kml
     except zipfile.BadZipFile:
         raise BoundaryImportError("not a KMZ file (not a zip archive)") from None
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 
 from pydantic import ValidationError
 
@@ -19,6 +20,17 @@ _MAX_FILE_BYTES = 10_000_000  # a mission is a page of YAML; refuse to parse a d
 
 def _read_text(file: str) -> str:
     try:
+        kind = os.stat(file).st_mode
+    except FileNotFoundError:
+        raise MissionError(file, None, "", "file not found") from None
+    except OSError as exc:
+        raise MissionError(file, None, "", f"cannot read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(kind):
+        raise MissionError(file, None, "", "is a directory, not a mission file")
+    if not stat.S_ISREG(kind):  # a FIFO or a device would hang the read or never end
+        raise MissionError(file, None, "", f"is {_file_kind(kind)}, not a regular file: give the "
+                           "mission file itself")
+    try:
         with open(file, "rb") as handle:
             raw = handle.read(_MAX_FILE_BYTES + 1)
     except FileNotFoundError:
@@ -34,6 +46,17 @@ def _read_text(file: str) -> str:
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
         raise MissionError(file, line, "", "not UTF-8 text") from None
+
+
+def _file_kind(mode: int) -> str:
+    """What a non-regular file is, in words."""
+    if stat.S_ISFIFO(mode):
+        return "a named pipe (FIFO)"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
 
 
 __all__ = ["MissionWarning", "load_mission", "load_mission_with_warnings"]

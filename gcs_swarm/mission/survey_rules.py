@@ -287,10 +287,12 @@ def _check_distance(ring: _Ring, origin: Origin, where: Where) -> None:
         )
 
 
-def _outline(ring: _Ring, origin: Origin | None, ground_alt_m: float, where: Where) -> FloatArray:
-    """The ring in the mission frame (k, 2) ENU metres, checked to be a simple polygon."""
+def _outline(ring: _Ring, origin: Origin | None, ground_alt_m: float, where: Where, *,
+             point_ok: bool = False) -> FloatArray:
+    """The ring in the mission frame (k, 2) ENU metres, checked to be a simple polygon (or,
+    with ``point_ok``, one point: an obstacle given by where it stands)."""
     xy_m = to_enu_xy(ring.points, origin, ground_alt_m) if ring.geodetic else np.array(ring.points)
-    if len(ring.points) != 1:
+    if not (point_ok and len(ring.points) == 1):
         problem = polygon_problem(xy_m)
         if problem is not None:
             raise where.error(ring.key_path, f"{ring.prefix}the {ring.what} outline is not "
@@ -340,7 +342,7 @@ def _obstacles(
     out = []
     for obstacle, ring in zip(doc.obstacles, rings, strict=True):
         assert ring is not None  # both/none were reported before
-        outline = _outline(ring, origin, ground_alt_m, where)
+        outline = _outline(ring, origin, ground_alt_m, where, point_ok=True)
         out.append(Obstacle(outline, obstacle.height, obstacle.inflate))
     return tuple(out)
 

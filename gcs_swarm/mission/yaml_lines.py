@@ -146,7 +146,10 @@ def parse_yaml_with_lines(text: str, file: str) -> tuple[object, LineMap]:
     Raises MissionError for syntax errors, duplicate keys, merge keys, unsupported tags and
     recursive aliases. An empty document parses to ``None``.
     """
-    loader = _MissionYamlLoader(text)
+    try:
+        loader = _MissionYamlLoader(text)  # (its reader refuses control characters at once)
+    except yaml.reader.ReaderError as exc:
+        raise _reader_error(file, text, exc) from None
     try:
         try:
             root = loader.get_single_node()
@@ -155,8 +158,22 @@ def parse_yaml_with_lines(text: str, file: str) -> tuple[object, LineMap]:
             builder = _Builder(file, loader)
             builder.lines[()] = root.start_mark.line + 1
             data = builder.build(root, ())
+        except yaml.reader.ReaderError as exc:
+            raise _reader_error(file, text, exc) from None
         except yaml.YAMLError as exc:
             raise _syntax_error(file, exc) from None
+        except RecursionError:  # PyYAML composes (and we build) recursively
+            raise MissionError(file, None, "", "the YAML is nested too deeply for a mission "
+                               "(hundreds of levels of lists or mappings)") from None
     finally:
         loader.dispose()
     return data, LineMap(builder.lines)
+
+
+def _reader_error(file: str, text: str, exc: yaml.reader.ReaderError) -> MissionError:
+    """A character YAML does not allow (NUL, other control characters), with its line."""
+    line = text.count("\n", 0, max(exc.position, 0)) + 1
+    char = exc.character if isinstance(exc.character, int) else ord(exc.character)
+    return MissionError(file, line, "", f"character #x{char:04x} is not allowed in a mission "
+                        "file (a control character or NUL byte: was a binary file saved "
+                        "over it?)")

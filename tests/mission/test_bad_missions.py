@@ -7,9 +7,11 @@ and marks the offending line with a trailing ``# <-``; files without a marker ex
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,6 +133,45 @@ def test_binary_file_is_not_utf8(tmp_path: Path) -> None:
     with pytest.raises(MissionError) as info:
         load_mission(binary)
     assert str(info.value) == f"{binary}:2: not UTF-8 text"
+
+
+def test_a_named_pipe_is_refused_not_read(tmp_path: Path) -> None:
+    """Reading a FIFO nobody writes to would hang `check` for ever (pytest-timeout's bound)."""
+    fifo = tmp_path / "mission.yaml"
+    os.mkfifo(fifo)
+    with pytest.raises(MissionError) as info:
+        load_mission(fifo)
+    assert str(info.value) == (f"{fifo}: is a named pipe (FIFO), not a regular file: give the "
+                               "mission file itself")
+
+
+def _survey_with_boundary_file(tmp_path: Path, boundary: str) -> Path:
+    """A copy of a valid survey fixture whose field comes from ``boundary`` (beside it)."""
+    text = (BAD_DIR / "survey-exclusion-one-vertex.yaml").read_text().split("\n", 1)[1]
+    head, _, tail = text.partition("    field:\n")
+    tail = tail.split("    exclusions:\n", 1)[1].split("\n", 1)[1]  # field and zone out
+    mission = tmp_path / "m.yaml"
+    mission.write_text(f"{head}    field: {{file: {boundary}}}\n{tail}")
+    return mission
+
+
+def test_a_kmz_zip_bomb_stops_at_the_size_limit(tmp_path: Path) -> None:
+    """60 MB of KML compressed to ~60 kB: decompression stops at the 50 MB limit, with a
+    message, instead of taking the memory."""
+    with zipfile.ZipFile(tmp_path / "field.kmz", "w", zipfile.ZIP_DEFLATED) as kmz:
+        kmz.writestr("doc.kml", b"<kml>" + b" " * 60_000_000 + b"</kml>")
+    assert (tmp_path / "field.kmz").stat().st_size < 1_000_000
+    with pytest.raises(MissionError) as info:
+        load_mission(_survey_with_boundary_file(tmp_path, "field.kmz"))
+    assert str(info.value).endswith(
+        "field.kmz: the KML inside the KMZ is too large for a field boundary (> 50 MB)")
+
+
+def test_deeply_nested_geojson_is_refused(tmp_path: Path) -> None:
+    (tmp_path / "field.geojson").write_text('{"a": ' + "[" * 100_000 + "]" * 100_000 + "}")
+    with pytest.raises(MissionError) as info:
+        load_mission(_survey_with_boundary_file(tmp_path, "field.geojson"))
+    assert str(info.value).endswith("field.geojson: JSON nested too deeply for a boundary file")
 
 
 def test_check_subprocess_missing_file(tmp_path: Path) -> None:
