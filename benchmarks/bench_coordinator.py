@@ -71,7 +71,7 @@ def _mission_text(n: int, form: str) -> str:
 name: bench-{n}
 frame: local
 origin: {{lat: {ORIGIN[0]}, lon: {ORIGIN[1]}, alt: {ORIGIN[2]}}}
-duration: 100000
+duration: 86400
 vehicles:
   count: {n}
   initial_positions: {pts}

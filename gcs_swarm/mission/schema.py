@@ -38,12 +38,28 @@ def _vector_of(length: int, names: str | None = None) -> Callable[[object], obje
     return check
 
 
-Number = float  # strict mode: accepts int and float, rejects bools and strings
-Positive = Annotated[float, Field(gt=0)]
+# Physical bounds: a value beyond them is a typo (a unit, a missing decimal point), not a
+# mission, and would otherwise pass `check` and then hang or crash a run.
+MAX_COORDINATE_M = 100_000.0  # a mission frame's extent: PX4's local frame is a few km
+MAX_DURATION_S = 86_400.0  # a day: far beyond any battery
+MAX_SPEED_M_S = 50.0  # faster than any multicopter surveys (PX4's MPC_XY_VEL_MAX <= 20)
+MAX_ACCEL_M_S2 = 100.0  # 10 g
+MAX_GAIN = 1_000.0  # control gains, 1/s: beyond this the speed limit does all the work
+MAX_ALT_AMSL_M = 9_000.0  # above Everest
+MIN_ALT_AMSL_M = -500.0  # below the Dead Sea shore
+
+#: coordinates, m (degrees in frame geodetic, bounded again there); strict: no bools or text
+Number = Annotated[float, Field(ge=-MAX_COORDINATE_M, le=MAX_COORDINATE_M)]
+Positive = Annotated[float, Field(gt=0, le=MAX_COORDINATE_M)]  # lengths, m (and the like)
+Speed = Annotated[float, Field(gt=0, le=MAX_SPEED_M_S)]
+Accel = Annotated[float, Field(gt=0, le=MAX_ACCEL_M_S2)]
+Duration = Annotated[float, Field(gt=0, le=MAX_DURATION_S)]
+Gain = Annotated[float, Field(gt=0, le=MAX_GAIN)]
+Altitude = Annotated[float, Field(ge=MIN_ALT_AMSL_M, le=MAX_ALT_AMSL_M)]
 Vec2 = Annotated[list[Number], BeforeValidator(_vector_of(2))]
 Vec3 = Annotated[list[Number], BeforeValidator(_vector_of(3))]
-PositiveVec3 = Annotated[list[Positive], BeforeValidator(_vector_of(3))]
-NonNegative = Annotated[float, Field(ge=0)]
+GainVec3 = Annotated[list[Gain], BeforeValidator(_vector_of(3))]
+NonNegative = Annotated[float, Field(ge=0, le=MAX_COORDINATE_M)]
 # A ground point: [lat, lon] degrees in frame geodetic, [x, y] ENU metres in frame local.
 GroundPoint = Annotated[list[Number], BeforeValidator(_vector_of(2, "[lat, lon] or [x, y]"))]
 
@@ -72,7 +88,7 @@ class OriginDoc(StrictModel):
 
     lat: Annotated[float, Field(ge=-90, le=90)]
     lon: Annotated[float, Field(ge=-180, le=180)]
-    alt: Number = 0.0
+    alt: Altitude = 0.0
 
 
 class RandomBoxDoc(StrictModel):
@@ -117,28 +133,28 @@ MAX_VEHICLES = 100_000  # far beyond MAVLink's 255 system ids; stops a typo allo
 class VehiclesDoc(StrictModel):
     count: Annotated[int, Field(ge=1, le=MAX_VEHICLES)]
     initial_positions: InitialPositions
-    max_speed: Positive
+    max_speed: Speed
     sensing_range: Positive
     comm_range: Positive
     footprint_width: Positive | None = None
-    endurance: Positive | None = None  # s of flight per battery (survey estimate, warning only)
+    endurance: Duration | None = None  # s of flight per battery (survey estimate, warning only)
 
 
 class RepulsionDoc(StrictModel):
     """Eq. 37's pairwise term: diagonal K_ij and the distance d_c (m)."""
 
-    gains: PositiveVec3
+    gains: GainVec3
     distance: Positive
 
 
 class TrackingDoc(StrictModel):
     """Section 8.2's tracking law gains; defaults are the paper's SITL values."""
 
-    l1: PositiveVec3 = [2.0, 2.5, 3.0]
-    l2: PositiveVec3 = [2.5, 3.0, 4.0]
-    lij: PositiveVec3 = [1.0, 1.0, 1.0]
-    mu1: Positive = 2.0
-    mu2: Positive = 1.5
+    l1: GainVec3 = [2.0, 2.5, 3.0]
+    l2: GainVec3 = [2.5, 3.0, 4.0]
+    lij: GainVec3 = [1.0, 1.0, 1.0]
+    mu1: Gain = 2.0
+    mu2: Gain = 1.5
 
 
 def _heading(value: object) -> object:
@@ -156,8 +172,8 @@ Heading = Annotated[float | Literal["auto"], BeforeValidator(_heading)]
 
 class ControlDoc(StrictModel):
     law: Literal["linear", "bounded", "repulsive"]
-    gains: PositiveVec3
-    gamma: Positive = 1.0
+    gains: GainVec3
+    gamma: Gain = 1.0
     repulsion: RepulsionDoc | None = None
     rate_hz: Annotated[float, Field(ge=1, le=500)] = 20.0
     setpoint: Literal["velocity", "position", "attitude"] = "velocity"
@@ -192,7 +208,7 @@ class VolumePieceDoc(StrictModel):
 class SweepDoc(StrictModel):
     volume: list[VolumePieceDoc]
     axis: Literal["x", "y", "z"]
-    speed: Positive
+    speed: Speed
     start: Number
     end: Number
 
@@ -200,8 +216,8 @@ class SweepDoc(StrictModel):
 class PathDoc(StrictModel):
     polygon: list[Vec3]
     waypoints: list[Vec3]
-    speed: Positive
-    max_accel: Positive = 1.0
+    speed: Speed
+    max_accel: Accel = 1.0
     field: list[Vec3] | None = None
 
 
@@ -260,13 +276,13 @@ class SurveyDoc(StrictModel):
     obstacles: list[ObstacleDoc] = []
     altitude: Positive | None = None  # m AGL; or derived from gsd
     gsd: Positive | None = None  # cm/px target ground sampling distance
-    ground_alt: Number | None = None  # m AMSL of the field (default origin altitude)
+    ground_alt: Altitude | None = None  # m AMSL of the field (default origin altitude)
     camera: CameraDoc
     side_overlap: Annotated[float, Field(ge=0, le=0.9)] = 0.2
     heading: Heading = "auto"
-    speed: Positive
+    speed: Speed
     headland: NonNegative = 0.0
-    max_accel: Positive = 0.5
+    max_accel: Accel = 0.5
     ceiling: Positive = 120.0  # m AGL legal ceiling
 
 
@@ -283,7 +299,7 @@ class FailureDoc(StrictModel):
     """``{vehicle: <system id, 1-based>, kill_at: <mission time, s>}``."""
 
     vehicle: int
-    kill_at: Number
+    kill_at: Annotated[float, Field(le=MAX_DURATION_S)]
 
 
 class MissionDoc(StrictModel):
@@ -293,7 +309,7 @@ class MissionDoc(StrictModel):
     frame: Literal["local", "geodetic"] = "local"
     origin: OriginDoc | None = None
     seed: Annotated[int, Field(ge=0)] = 0
-    duration: Positive
+    duration: Duration
     vehicles: VehiclesDoc
     control: ControlDoc
     task: TaskDoc

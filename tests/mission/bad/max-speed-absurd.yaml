@@ -1,0 +1,15 @@
+# expect: vehicles.max_speed: must be <= 50, got 1000000
+name: bad
+duration: 30
+vehicles:
+  count: 3
+  initial_positions: [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+  max_speed: 1000000  # <-
+  sensing_range: 2.0
+  comm_range: 8.0
+control:
+  law: bounded
+  gains: [2.5, 0.5, 0.5]
+task:
+  barrier:
+    polygon: [[20, 0, 0], [20, 10, 0], [20, 10, 10], [20, 0, 10]]
