@@ -3,11 +3,14 @@
 # ---------------------------------------------------------------------------------------------
 # Mission file reference (every key; SI units: m, s, m/s, Hz; frame: local ENU, x east,
 # y north, z up). Unknown keys, duplicate keys and wrong types are errors, never ignored.
+# Physical bounds (beyond one a value is a typo): coordinates within +-100 km, lengths <= 100
+# km, duration <= 86400 s, speeds <= 50 m/s, accelerations <= 100 m/s^2, gains <= 1000,
+# altitudes -500..9000 m AMSL.
 # `gcs-swarm check FILE` validates a file and prints `file:line: key.path: message`.
 #
 # name: text                 mission name used in outputs (default: the file name's stem)
-# frame: local               'local' ENU metres. 'geodetic' is reserved for field surveys and
-#                            is rejected for now.
+# frame: local               'local' ENU metres, or 'geodetic' (field surveys only: the
+#                            field and zones in latitude/longitude; see missions/examples/)
 # origin: {lat, lon, alt}    optional geodetic origin of the local frame: WGS-84 degrees
 #                            (-90..90, -180..180) and metres AMSL (alt default 0)
 # seed: 7                    integer >= 0 (default 0): seeds everything random in the mission
