@@ -116,13 +116,16 @@ class AttitudeTracker:
         self._yaw_enu_rad = yaw_enu_rad
         self._targets: dict[int, FloatArray] = {}
         self._targets_t_s = 0.0
+        self._held = False
 
     def set_targets(self, t_task_s: float, sys_ids: Sequence[int],
-                    centroid_m: FloatArray) -> None:
-        """The partition's centroids (rows in ``sys_ids`` order) at task time ``t_task_s``."""
+                    centroid_m: FloatArray, *, held: bool = False) -> None:
+        """The partition's centroids (rows in ``sys_ids`` order) at task time ``t_task_s``;
+        ``held``: F(t) stands still there (an operator pause), so do the targets."""
         self._targets = {sid: np.asarray(centroid_m[k], dtype=float)
                          for k, sid in enumerate(sys_ids)}
         self._targets_t_s = t_task_s
+        self._held = held
 
     def has_target(self, sys_id: int) -> bool:
         """The vehicle is in the latest partition."""
@@ -137,7 +140,10 @@ class AttitudeTracker:
         for k, sid in enumerate(sys_ids):
             if sid not in self._targets:
                 c[k] = hold_m[sid]
-        if tracked:
+        if tracked and self._held:  # at rest on the held centroids
+            c[tracked] = self.safety.clamp_position(
+                np.array([self._targets[sys_ids[k]] for k in tracked]))
+        elif tracked:
             base = np.array([self._targets[sys_ids[k]] for k in tracked])
             dt = max(0.0, t_task_s - self._targets_t_s)
             v0 = self.motion.velocity_of(self._targets_t_s, base)

@@ -83,6 +83,7 @@ class VehicleLifecycle:
         #: the control could not command it (e.g. a non-finite setpoint): landed, never
         #: re-integrated
         self.faulted = False
+        self.released = False  # the operator took it out of the task (landed or returned)
         self.params: dict[str, ParamRead] = {}
         self.hover_read: ParamRead | None = None
         self._hover_thrust_norm: float | None = None
@@ -132,7 +133,7 @@ class VehicleLifecycle:
         the control faulted on it."""
         if self.dropped is None:
             return True
-        if self.faulted or self.dropped.startswith("pilot"):
+        if self.faulted or self.released or self.dropped.startswith("pilot"):
             return False
         v = self.vehicle
         return v.armed and v.connected and v.landed_state != LANDED_ON_GROUND
@@ -332,7 +333,7 @@ class VehicleLifecycle:
             if reason is not None:
                 self.drop(now_s, reason)
             return reason
-        if reason is None and self.was_member and not self.faulted:
+        if reason is None and self.was_member and not (self.faulted or self.released):
             self.dropped = None
             self.state = VehicleState.MEMBER
             self._log(now_s, "info", f"vehicle {self.sys_id} is back: re-integrated")
@@ -433,6 +434,19 @@ class VehicleLifecycle:
             self.drop(now_s, f"control fault: {reason}", land=True)
         elif self.vehicle.armed:
             self._command(self.vehicle.strategy.land(), "land", now_s)
+
+    def release(self, now_s: float, action: EndAction) -> None:
+        """The operator takes this member out of the task: landed (``land``), sent home
+        (``rtl``) or held (``hold``); never re-integrated."""
+        self.released = True
+        label = {"land": "landed", "rtl": "sent home", "hold": "held"}[action]
+        self.drop(now_s, f"{label} by the operator")
+        v = self.vehicle
+        if v.armed:
+            strategy = v.strategy
+            spec = {"land": strategy.land, "rtl": strategy.return_to_launch,
+                    "hold": lambda: strategy.set_mode(FlightMode.HOLD, armed=True)}[action]()
+            self._command(spec, action, now_s)
 
     def drop(self, now_s: float, reason: str, *, land: bool = False,
              hold: bool = False) -> None:

@@ -48,6 +48,11 @@ PX4_POSITION_GAIN_PER_S = np.array([0.95, 0.95, 1.0])
 POSITION_REACH_S = 1.0
 
 
+def _still_velocity(t_s: float, pts_m: FloatArray) -> FloatArray:
+    """The velocity field of an F(t) that stands still (an operator pause): zero."""
+    return np.zeros_like(pts_m)
+
+
 def fast_partition() -> PartitionFn:
     """The coordinator's partition: masses and centroids only, each tick starting from the
     last tick's Delaunay triangulation (its own `DelaunayCache`)."""
@@ -187,10 +192,11 @@ class ControlLoop:
         return math.pi / 2 - math.radians(heading_deg or 0.0)
 
     def tick(self, t_s: float, pos_m_by_id: Mapping[int, FloatArray], *,
-             team_size: int | None = None) -> TickCommand:
+             team_size: int | None = None, held: bool = False) -> TickCommand:
         """Commands for the given vehicles at task time ``t_s`` (F(t) = region_at(t_s)).
         ``team_size``: the members a survey is planned for, when some sit this tick out
-        (stale telemetry); default the vehicles given."""
+        (stale telemetry); default the vehicles given. ``held``: F(t) stands still at
+        ``t_s`` (an operator pause): no feed-forward of its motion."""
         ids = tuple(sorted(pos_m_by_id))
         if not ids:
             empty = np.empty((0, 3))
@@ -202,12 +208,13 @@ class ControlLoop:
             self._follow_team(t_s, len(ids) if team_size is None else team_size)
         region = self.motion.region_at(t_s)
         part = self._partition(region, pos)
+        motion_vel = _still_velocity if held else self.motion.velocity_of
         centroid = np.asarray(part.centroid_world_m, dtype=float)
         ctl = self.mission.control
         if self.form == "attitude":
             # the tracking law (coordinator.attitude) follows the centroid itself: the
             # velocity is F(t)'s there (its feed-forward), the target the centroid
-            ff = self.motion.velocity_of(t_s, centroid)
+            ff = motion_vel(t_s, centroid)
             vel, report = self.safety.apply(pos, ff)
             target = self.safety.clamp_position(centroid)
             return TickCommand(t_s, ids, pos, centroid, vel, target, report)
@@ -216,7 +223,7 @@ class ControlLoop:
             # feed-forward is what makes that the law's safe command plus F(t)'s motion at
             # the centroid, so PX4's loop tracks C between ticks at the law's strength
             u = (control_input(ctl, centroid, pos, self.mission.vehicles.comm_range_m)
-                 + self.motion.velocity_of(t_s, centroid))
+                 + motion_vel(t_s, centroid))
             vel, report = self.safety.apply(pos, u)
             step = centroid - pos
             reach = self.mission.vehicles.max_speed_m_s * POSITION_REACH_S
@@ -224,11 +231,12 @@ class ControlLoop:
             step = step * np.minimum(1.0, reach / np.maximum(dist, 1e-12))
             target = self.safety.clamp_position(pos + step)
             ff = vel - PX4_POSITION_GAIN_PER_S * (target - pos)
-            acc = acceleration_of(self.motion, t_s, centroid)  # F(t)'s, for PX4's velocity loop
+            acc = (np.zeros_like(centroid) if held  # F(t)'s, for PX4's velocity loop
+                   else acceleration_of(self.motion, t_s, centroid))
             return TickCommand(t_s, ids, pos, centroid, ff, target, report, acc)
         u = control_input(ctl, centroid, pos, self.mission.vehicles.comm_range_m)
         vel, report = self.safety.apply(pos, u)
         # the paper's law as the velocity; F(t)'s acceleration at the centroid as PX4's
         # acceleration feed-forward (its velocity loop adds it to its own output)
-        acc = acceleration_of(self.motion, t_s, centroid)
+        acc = np.zeros_like(centroid) if held else acceleration_of(self.motion, t_s, centroid)
         return TickCommand(t_s, ids, pos, centroid, vel, None, report, acc)

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_NOT_COMPLETED
-from gcs_swarm.mission.domain import Mission, Origin, SurveyTask
+from gcs_swarm.mission.domain import EndAction, Mission, Origin, SurveyTask
 from gcs_swarm.survey.schedule import survey_schedule
 from gcs_swarm.vehicles.fleet import Fleet
 from gcs_swarm.vehicles.proxy import VehicleProxy
@@ -57,6 +57,11 @@ class MissionPolicy:
         self.plans: dict[int, VehicleLifecycle] = {}
         self.lost_ids: list[int] = []
         self.run_start_s: float | None = None
+        #: an operator pause: F(t) holds (task time stops) from this mission time; the
+        #: pauses before it sum to ``_paused_total_s``
+        self.paused_since_s: float | None = None
+        self._paused_total_s = 0.0
+        self._end_action: EndAction | None = None  # an operator's override of the mission's
         self.exit_code: int | None = None
         self.completed = False
         self._aborting = False
@@ -115,8 +120,18 @@ class MissionPolicy:
         return self.deadline_s
 
     def task_time_s(self, now_s: float) -> float:
-        """F(t)'s time: 0 until RUN starts, then seconds since."""
-        return 0.0 if self.run_start_s is None else max(0.0, now_s - self.run_start_s)
+        """F(t)'s time: 0 until RUN starts, then seconds since, less the operator's pauses
+        (it stands still while paused)."""
+        if self.run_start_s is None:
+            return 0.0
+        if self.paused_since_s is not None:  # (the same number on every tick of a pause)
+            now_s = min(now_s, self.paused_since_s)
+        return max(0.0, now_s - self.run_start_s - self._paused_total_s)
+
+    @property
+    def paused(self) -> bool:
+        """The operator paused the task: F(t) holds where it is."""
+        return self.paused_since_s is not None
 
     def note_cvt_error(self, cvt_error_m: float) -> None:
         """The control tick's mean |C_Vi - p_i| (decides when JOIN is over)."""
@@ -152,7 +167,7 @@ class MissionPolicy:
         handler = getattr(self, f"_step_{self.phase.value}")
         handler(now_s)
 
-    def stop(self, now_s: float, reason: str) -> None:
+    def _stop(self, now_s: float, reason: str) -> None:
         """Operator stop (Ctrl-C, SIGTERM): run the end action now, then ABORTED. Commands
         still pending (arm, take-off, mode) are cancelled first, so none is retried after
         the end action; a vehicle whose arming may still be under way is disarmed."""
@@ -165,6 +180,57 @@ class MissionPolicy:
             return  # the end action is under way already: keep waiting for it
         self.fleet.commands.cancel_all(now_s)
         self._enter(now_s, Phase.END)
+
+    # ---- operator commands (each returns why it was refused, or None) --------------------
+
+    def pause(self, now_s: float) -> str | None:
+        """Hold F(t) where it is (the vehicles hold their cells); the deadline waits too."""
+        if self.phase is not Phase.RUN:
+            return f"nothing to pause in phase {self.phase.value} (only the task pauses)"
+        if self.paused:
+            return "already paused"
+        self.paused_since_s = now_s
+        self._log(now_s, "warning", f"operator: task paused at task {self.task_time_s(now_s):.1f} "
+                  "s (F(t) holds)")
+        return None
+
+    def resume(self, now_s: float) -> str | None:
+        """Move F(t) on from where it held; refused while a vehicle of the mission is out of
+        control in the air (lost or in its failsafe: the team would fly towards it)."""
+        if not self.paused or self.phase is not Phase.RUN:
+            return "not paused"
+        loose = [p.sys_id for p in self.plans.values()
+                 if p.dropped is not None and not p.released and not p.faulted
+                 and self.fleet.vehicles[p.sys_id].in_air]
+        if loose:
+            ids = ", ".join(map(str, loose))
+            return f"vehicle {ids} is out of the mission but still in the air: land it first"
+        assert self.paused_since_s is not None
+        self._paused_total_s += now_s - self.paused_since_s
+        self.paused_since_s = None
+        self._log(now_s, "info", f"operator: task resumed at task {self.task_time_s(now_s):.1f} s")
+        return None
+
+    def release(self, now_s: float, sys_id: int, action: EndAction) -> str | None:
+        """Take one vehicle out of the task and land it or send it home (``action``); the
+        others re-partition and fly on. The last one: `stop` instead."""
+        plan = self.plans.get(sys_id)
+        if plan is None:
+            return f"vehicle {sys_id} is not in this mission"
+        if self.phase not in (Phase.JOIN, Phase.RUN):
+            return f"only during the task (phase {self.phase.value}): use land all"
+        if not plan.active:
+            return f"vehicle {sys_id} is already out of the mission ({plan.dropped})"
+        if len(self.active_ids()) == 1:
+            return "it is the last vehicle of the task: use land all"
+        plan.release(now_s, action)
+        return None
+
+    def stop(self, now_s: float, reason: str, action: EndAction | None = None) -> None:
+        """Operator stop with ``action`` instead of the mission's end action."""
+        if action is not None and not self.finished and not self._aborting:
+            self._end_action = action
+        self._stop(now_s, reason)
 
     def fault(self, now_s: float, sys_id: int, reason: str) -> None:
         """The control cannot command vehicle ``sys_id`` (e.g. its setpoint was not finite):
@@ -360,7 +426,7 @@ class MissionPolicy:
             self._enter(now_s, Phase.END)
 
     def _step_end(self, now_s: float) -> None:
-        action = self.mission.end_action
+        action = self._end_action or self.mission.end_action
         busy = False
         for plan in self.plans.values():
             busy = plan.step_end(now_s, action, stopping=self._aborting) or busy

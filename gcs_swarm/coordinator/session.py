@@ -39,6 +39,7 @@ from gcs_swarm.vehicles.setpoints import (
 
 from .attitude import ATTITUDE_RATE_HZ, X500_THRUST, AttitudeTracker, ThrustModel
 from .loop import ControlLoop, TickCommand
+from .operator import CommandReply, OperatorCommand, apply_command
 from .phases import Phase, PhaseConfig
 from .policy import MissionPolicy
 
@@ -257,6 +258,11 @@ class CoordinatorSession:
         """Operator stop: the phase machine runs the end action, then ABORTED."""
         self.phases.stop(now_s, reason)
 
+    def operator_command(self, now_s: float, cmd: OperatorCommand) -> CommandReply:
+        """An operator command (`operator` module), carried out at ``now_s``; its vehicle
+        commands go out with the next tick's."""
+        return apply_command(self.phases, now_s, cmd)
+
     def abort(self, now_s: float, reason: str) -> None:
         """The vehicles cannot be flown any more (their simulator is gone): ABORTED now,
         without an end action."""
@@ -310,13 +316,14 @@ class CoordinatorSession:
                 p = v.pos_enu_m
                 if p is not None and self._fresh(now_s, sid, v.position_age_s(now_s)):
                     pos[sid] = p
-            cmd = self.loop.tick(t_task, pos, team_size=len(members))
+            cmd = self.loop.tick(t_task, pos, team_size=len(members), held=phases.paused)
             self.stats.last_command = cmd
             if len(cmd.sys_ids) >= 2:
                 self._note_separation(cmd.pos_m)
             phases.note_cvt_error(cmd.cvt_error_m())
             if self.tracker is not None:
-                self.tracker.set_targets(t_task, cmd.sys_ids, cmd.centroid_m)
+                self.tracker.set_targets(t_task, cmd.sys_ids, cmd.centroid_m,
+                                         held=phases.paused)
             if self._hold_m:
                 for sid in cmd.sys_ids:
                     self._hold_m.pop(sid, None)
