@@ -21,18 +21,22 @@ import dataclasses
 import gc
 import logging
 import math
+import queue
+import sys
 import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gcs_swarm.app import prepare_kernels
 from gcs_swarm.clocks import Clock, LockstepClock, MissionClock, VehicleClock
 from gcs_swarm.coordinator.core import CoordinatorCore, LinkSpec
+from gcs_swarm.coordinator.keys import KeyCommands, KeyReader
 from gcs_swarm.coordinator.lockstep import LockstepGate
+from gcs_swarm.coordinator.operator import CommandReply, OperatorCommand
 from gcs_swarm.coordinator.outcome import describe, vehicle_outcomes
 from gcs_swarm.coordinator.phases import Phase, PhaseConfig
 from gcs_swarm.coordinator.session import CoordinatorSession
@@ -44,6 +48,9 @@ from gcs_swarm.mission.loader import load_mission
 from gcs_swarm.output.run_log import RunLog
 from gcs_swarm.stopping import POLL_S as STOP_POLL_S
 from gcs_swarm.stopping import StopReport, StopSignals, begin_stop, stop_wait_s, supervise
+
+if TYPE_CHECKING:
+    from gcs_swarm.coordinator.view import FlyView
 from gcs_swarm.vehicles.simulator import (
     PX4_DEFAULT_ORIGIN,
     BuiltinSimulator,
@@ -95,6 +102,10 @@ class FlyApp:
             on_vehicle_time=clock.observe if isinstance(clock, VehicleClock) else None)
         self._progress = asyncio.Event()  # lockstep: a simulator status arrived
         self._opened = False
+        #: operator commands from another thread (the terminal's keys), carried out before
+        #: the next tick; each reply goes to ``on_reply``
+        self.commands: queue.SimpleQueue[OperatorCommand] = queue.SimpleQueue()
+        self.on_reply: Callable[[CommandReply], None] | None = None
 
     def _receiver(self, index: int) -> Callable[[bytes, Hashable], None]:
         def on_bytes(data: bytes, peer: Hashable) -> None:
@@ -155,8 +166,17 @@ class FlyApp:
 
     def tick(self, now_s: float) -> None:
         """Run the core's timer at ``now_s`` (mission clock) and send what it queued."""
+        self._operator_commands(now_s)
         self.core.handle_timer(now_s)
         self.flush()
+
+    def _operator_commands(self, now_s: float) -> None:
+        """Carry out the operator's commands queued since the last tick (their vehicle
+        commands leave with this tick's)."""
+        while not self.commands.empty():
+            reply = self.session.operator_command(now_s, self.commands.get_nowait())
+            if self.on_reply is not None:
+                self.on_reply(reply)
 
     async def _free(self) -> None:
         """Free-running: tick whenever the clock reaches the core's timer. Between ticks
@@ -217,6 +237,7 @@ class FlyApp:
                 self.flush()
                 continue
             await self._finish_pending_work()
+            self._operator_commands(due)
             core.handle_timer(due)
             self.flush()
             last_progress = time.monotonic()
@@ -235,6 +256,23 @@ class FlyApp:
             await asyncio.wait_for(asyncio.wrap_future(fut), REPLAN_WAIT_WALL_S)
         except Exception:  # its error is the re-planner's to report, at its next update
             return
+
+
+def operator_keys(view: FlyView, app: FlyApp) -> KeyReader | None:
+    """The terminal's keys as operator commands (`coordinator.keys`), when the view is live
+    on a terminal and stdin is one; None otherwise (pipes, --quiet, tests)."""
+    if not view.live or not sys.stdin.isatty():
+        return None
+    commands = KeyCommands()
+    reader = KeyReader(sys.stdin.fileno(), commands)
+    view.keys = commands
+    app.commands = reader.commands
+
+    def show(reply: CommandReply) -> None:
+        commands.prompt = reply.text
+
+    app.on_reply = show
+    return reader
 
 
 def _origin_summary(session: CoordinatorSession) -> dict[str, Any] | None:
@@ -316,6 +354,10 @@ def write_fly_outputs(out: Path, session: CoordinatorSession, *,
     motion = session.loop.motion
     summary = summarise(mission, motion, track, final_centroids(session, track.system_ids),
                         completed=completed, extra=more)
+    # out of the task at the end on purpose: landed or sent home by the operator, not lost
+    released = sorted(sid for sid, p in ph.plans.items() if p.released)
+    summary["vehicles_released"] = released
+    summary["vehicles_lost"] = [sid for sid in summary["vehicles_lost"] if sid not in released]
     if plots:
         write_outputs(out, mission, motion, track, summary, tlog_path=out / "flight.tlog")
     else:
@@ -457,6 +499,7 @@ def run_fly(args: argparse.Namespace) -> int:
     except (ValueError, OSError, NotImplementedError, TransportError) as exc:
         return fail(str(exc), EXIT_BAD_INPUT)
     view = FlyView(session, clock.now_s, Console(quiet=quiet), live=not quiet)
+    keys = operator_keys(view, app)
     if plan.simulator is not None:
         pace = "as fast as possible" if math.isinf(plan.speed) else f"at {plan.speed:g}x"
         step = "in lockstep" if plan.lockstep else "free-running"
@@ -521,7 +564,7 @@ def run_fly(args: argparse.Namespace) -> int:
                         return EXIT_NOT_COMPLETED, begin_stop(
                             session, clock.now_s(), stops.received[0], stop_timeout_s)
                     sim_exit = asyncio.ensure_future(sim.wait_exit())
-                with view:
+                with view, keys or contextlib.nullcontext():
                     run = asyncio.ensure_future(app.run(view.refresh))
                     report = await supervise(run, session, clock.now_s, stops,
                                              timeout_s=stop_timeout_s, sim_exit=sim_exit,

@@ -34,6 +34,7 @@ from rich.progress_bar import ProgressBar
 from rich.table import Table
 from rich.text import Text
 
+from .keys import KeyCommands
 from .phases import Phase
 from .session import CoordinatorSession
 
@@ -65,6 +66,14 @@ class FlyView:
         self._lines: queue.Queue[Text | None] = queue.Queue(maxsize=LINE_QUEUE)
         self._dropped = 0
         self._writer: threading.Thread | None = None
+        #: the keyboard's operator commands (`keys`), when the terminal has them: their
+        #: prompt is the display's last line
+        self.keys: KeyCommands | None = None
+
+    @property
+    def live(self) -> bool:
+        """The view redraws in place on a terminal (not lines into a pipe)."""
+        return self._use_live
 
     def __enter__(self) -> FlyView:
         self._writer = threading.Thread(target=self._write_lines, name="fly-view-lines",
@@ -149,10 +158,14 @@ class FlyView:
         bar = Table.grid()
         bar.add_row(ProgressBar(total=1.0, completed=frac, width=max(width - len(pct), 10)),
                     Text(pct, no_wrap=True))
-        rows = max(height - FIXED_LINES, 1) if with_log else max(height - 4, 1)
+        prompt = self.keys.prompt if self.keys is not None and with_log else None
+        rows = max(height - FIXED_LINES - (prompt is not None), 1) if with_log else max(
+            height - 4, 1)
         parts: list[RenderableType] = [head, bar, *self._table(now, width, rows)]
         if with_log:
             parts.append(self._log())
+        if prompt is not None:
+            parts.append(Text(prompt, "bold", no_wrap=True, overflow="ellipsis"))
         return Group(*parts)
 
     def _table(self, now: float, width: int, max_rows: int) -> list[RenderableType]:

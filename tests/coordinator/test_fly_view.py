@@ -13,6 +13,7 @@ from fake_px4 import FakePx4, run_session, spawn_origin
 from rich.console import Console
 from test_session_fake_px4 import ORIGIN, _mission
 
+from gcs_swarm.coordinator.keys import HELP, KeyCommands
 from gcs_swarm.coordinator.phases import Phase, PhaseConfig
 from gcs_swarm.coordinator.session import CoordinatorSession
 from gcs_swarm.coordinator.view import COLUMN_PRIORITY, LOG_LINES, FlyView
@@ -135,3 +136,15 @@ def test_plain_output_prints_each_event_once_on_one_line(flown) -> None:
     for line, e in zip(lines, events, strict=True):
         assert line == f"{e.t_s:8.2f} s  {e.phase.value:<9} {e.text}"
     assert max(map(len, lines)) > 80  # the test has long lines to wrap
+
+
+def test_the_keys_prompt_is_the_last_line_and_the_view_still_fits(flown) -> None:
+    session, now = flown
+    view = FlyView(session, lambda: now, Console(), live=False)
+    view.keys = KeyCommands()
+    lines = _lines(view, 80, 24)
+    assert len(lines) <= 24 and max(map(len, lines)) <= 80
+    assert lines[-1].rstrip() == HELP
+    view.keys.feed("L")
+    assert _lines(view, 80, 24)[-1].rstrip() == (
+        "land every vehicle (ends the mission)? y to confirm, any other key cancels")

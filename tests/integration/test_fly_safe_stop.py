@@ -19,6 +19,7 @@ import select
 import signal
 import subprocess
 import sys
+import termios
 import threading
 import time
 from collections import defaultdict
@@ -331,6 +332,28 @@ def case_terminal_closed(tmp: Path) -> FlyRun:
     return _finish(run, 120)
 
 
+def case_operator_keys(tmp: Path) -> FlyRun:
+    """The terminal's keys, typed as an operator would: at task 10 s pause (p, y), land
+    vehicle 2 (l, 2, Enter, y), resume (r, y); the task then runs to its end."""
+    run = start_fly(tmp, "pty_keys", speed=2.0, duration_s=30, terminal=True)
+    run.sim_pid = _sim_pid(run)
+    assert isinstance(run.proc, PtyChild)
+    wait_until(lambda: run.task_s() >= 10.0 or run.proc.poll() is not None, 200,
+               "task 10 s in fly.log")
+    for keys, logged in ((b"p", None), (b"y", "operator: task paused"),
+                         (b"l2\r", None), (b"y", "vehicle 2 dropped: landed by the operator")):
+        run.proc.type(keys)
+        if logged is not None:
+            wait_until(lambda text=logged: text in run.log() or run.proc.poll() is not None,
+                       60, logged)
+    run.proc.type(b"ry")
+    wait_until(lambda: "operator: task resumed" in run.log() or run.proc.poll() is not None,
+               60, "the resume in fly.log")
+    run = _finish(run, 200)
+    run.notes["lflag"] = termios.tcgetattr(run.proc.master)[3]  # the terminal as fly left it
+    return run
+
+
 def case_stop_during_takeoff(tmp: Path) -> FlyRun:
     run = start_fly(tmp, "takeoff", speed=1.0, duration_s=100)
     run.sim_pid = _sim_pid(run)
@@ -450,6 +473,7 @@ CASES: dict[str, Callable[[Path], FlyRun]] = {
     "pty_ctrl_c": case_ctrl_c_in_a_terminal,
     "pty_hangup": case_terminal_closed,
     "pty_blocked": case_terminal_not_reading,
+    "pty_keys": case_operator_keys,
     "appbug": case_app_bug,
 }
 
@@ -689,6 +713,30 @@ def test_ctrl_c_typed_in_a_terminal_stops_a_survey_cleanly(
     assert run.exit_wall - run.signals_wall[0] <= EXIT_AFTER_SIGNAL_S
     assert_down_and_disarmed(read_tlog(run.out / "flight.tlog"), [1, 2, 3])
     assert_nothing_left_behind(run)  # the re-plan worker too: it is in fly's process group
+
+
+def test_operator_keys_pause_land_one_vehicle_and_resume(
+        runs: dict[str, Future[FlyRun]]) -> None:
+    """Keys typed in the terminal are operator commands: paused, vehicle 2 landed (and
+    disarmed, not counted lost), resumed, the task completed by vehicles 1 and 3; the
+    terminal is left as it was (line mode and echo back on)."""
+    run = runs["pty_keys"].result(timeout=600)
+    assert isinstance(run.proc, PtyChild)
+    screen = run.proc.screen
+    assert run.code == 0, screen[-3000:]
+    summary = run.summary()
+    assert summary["completed"] is True and summary["vehicles_lost"] == []
+    assert summary["vehicles_released"] == [2]
+    events = "\n".join(summary["events"])
+    assert "operator: task paused at task" in events
+    assert "operator: task resumed at task" in events
+    tlog = read_tlog(run.out / "flight.tlog")
+    assert MAV_CMD_NAV_LAND in tlog[2].commands  # through the coordinator's command path
+    assert_down_and_disarmed(tlog, [1, 2, 3])  # 2 by the operator, 1 and 3 at the end
+    lflag = run.notes["lflag"]
+    assert lflag & termios.ICANON and lflag & termios.ECHO
+    assert "Traceback" not in screen
+    assert_nothing_left_behind(run)
 
 
 def test_closed_terminal_lands_every_vehicle_and_writes_outputs(
