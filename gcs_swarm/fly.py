@@ -117,6 +117,25 @@ class FlyApp:
                 self._progress.set()
         return on_bytes
 
+    def link_summary(self) -> dict[str, Any]:
+        """What came in over the links, for summary.json: per vehicle the packets received,
+        lost (sequence gaps), late; per link its URL, datagrams, the parser's counts and,
+        with signing, the verifier's."""
+        core = self.core
+        links = []
+        for t, parser in zip(self.transports, core.parsers, strict=True):
+            entry: dict[str, Any] = {"url": t.endpoint.url, "tx_packets": t.tx_packets,
+                                     "tx_drops": t.tx_drops,
+                                     "parser": dataclasses.asdict(parser.stats)}
+            rx = getattr(t, "rx_datagrams", None)
+            if rx is not None:
+                entry["rx_datagrams"] = rx
+            if parser.verifier is not None:
+                entry["signing"] = parser.verifier.counters.as_dict()
+            links.append(entry)
+        return {"vehicles": core.link_quality.summary(), "links": links,
+                "unroutable_packets": core.unroutable}
+
     def flush(self) -> None:
         """Send everything the core has queued, each packet on its path's transport; to a
         lockstep simulator, each path's packets in as few datagrams as they fit in
@@ -499,6 +518,7 @@ def run_fly(args: argparse.Namespace) -> int:
     except (ValueError, OSError, NotImplementedError, TransportError) as exc:
         return fail(str(exc), EXIT_BAD_INPUT)
     view = FlyView(session, clock.now_s, Console(quiet=quiet), live=not quiet)
+    view.link_quality = app.core.link_quality
     keys = operator_keys(view, app)
     if plan.simulator is not None:
         pace = "as fast as possible" if math.isinf(plan.speed) else f"at {plan.speed:g}x"
@@ -604,6 +624,7 @@ def run_fly(args: argparse.Namespace) -> int:
                 "speed": "max" if math.isinf(plan.speed) else plan.speed,
                 "lockstep": plan.lockstep, "simulator": plan.simulator is not None,
                 "stream_requests": app.core.streams.summary(),
+                "links": app.link_summary(),
                 "wall_time_s": round(time.monotonic() - wall0, 3)}
             if report is not None:
                 session.phases.note(report.message, "warning")

@@ -25,6 +25,7 @@ from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
 from gcs_swarm.mavlink.signing import SignatureVerifier
 from gcs_swarm.vehicles.proxy import CONSUMED_MESSAGE_IDS, HEARTBEAT, LOCAL_POSITION_NED
 
+from .link_quality import LinkQuality
 from .lockstep import SIM_LOCKSTEP_STATUS, LockstepGate
 from .paths import Path, PathTable
 from .session import GCS_COMPONENT_ID, GCS_SYSTEM_ID, CoordinatorSession
@@ -101,6 +102,7 @@ class CoordinatorCore:
         self._next_heartbeat_s = 0.0
         self._out: list[tuple[bytes, Path]] = []
         self.unroutable = 0  # packets for a system id no path is known to
+        self.link_quality = LinkQuality()  # packets lost from each vehicle (sequence gaps)
 
     # -- bytes in ------------------------------------------------------------------------
 
@@ -120,7 +122,7 @@ class CoordinatorCore:
             frames = parser.feed_datagram(data)
         if not frames:
             return
-        tlog, paths, session = self.tlog, self.paths, self.session
+        tlog, paths, session, quality = self.tlog, self.paths, self.session, self.link_quality
         own = GCS_SYSTEM_ID
         vehicles = session.fleet.vehicles
         for frame in frames:
@@ -129,6 +131,7 @@ class CoordinatorCore:
             sys_id = frame.sys_id
             if sys_id == own:
                 continue  # our own packets echoed by a router
+            quality.note(sys_id, frame.comp_id, frame.seq)
             paths.heard(sys_id, path, now_s)
             msg = frame.msg
             if msg is None:
@@ -154,6 +157,7 @@ class CoordinatorCore:
             self.tlog.write(raw)
         if sys_id == GCS_SYSTEM_ID:
             return
+        self.link_quality.note(sys_id, comp_id, raw[4])  # (MAVLink 2's sequence byte)
         self.paths.heard(sys_id, path, now_s)
         proxy = self.session.fleet.vehicles.get(sys_id)
         if proxy is None:

@@ -1,5 +1,6 @@
 """The terminal view of a `fly` run (rich): phase, task progress, one row per vehicle (mode,
-armed, battery, link age, distance to its centroid, warnings) and the mission log.
+armed, battery, link age, packets lost, distance to its centroid, warnings) and the mission
+log.
 
 It fits the terminal, down to 80 x 24: one header line, a progress bar that ends at 100 %,
 vehicle columns dropped by priority when the rows would not fit (`COLUMN_PRIORITY`), rows
@@ -35,13 +36,14 @@ from rich.table import Table
 from rich.text import Text
 
 from .keys import KeyCommands
+from .link_quality import LinkQuality
 from .phases import Phase
 from .session import CoordinatorSession
 
 LOG_LINES = 6
 #: vehicle columns, in display order, with the priority to keep each (0: kept longest)
-COLUMN_PRIORITY = {"id": 0, "mode": 1, "armed": 5, "battery": 2, "link age": 3,
-                   "to centroid": 6, "warnings": 4}
+COLUMN_PRIORITY = {"id": 0, "mode": 1, "armed": 6, "battery": 2, "link age": 3,
+                   "loss": 4, "to centroid": 7, "warnings": 5}
 COLUMN_GAP = 2  # spaces between table columns
 WARNINGS_MIN_WIDTH = 12  # the warnings column takes the rest of the line, at least this
 #: lines of the display besides the vehicle rows: header, progress bar, table header, the
@@ -69,6 +71,8 @@ class FlyView:
         #: the keyboard's operator commands (`keys`), when the terminal has them: their
         #: prompt is the display's last line
         self.keys: KeyCommands | None = None
+        #: packets lost from each vehicle (the core's), for the loss column
+        self.link_quality: LinkQuality | None = None
 
     @property
     def live(self) -> bool:
@@ -178,6 +182,7 @@ class FlyView:
             d = np.linalg.norm(cmd.centroid_m - cmd.pos_m, axis=1)
             dist = {sid: float(d[k]) for k, sid in enumerate(cmd.sys_ids)}
         cells: list[dict[str, str]] = []
+        quality = self.link_quality
         for sid in sorted(s.fleet.vehicles):
             v = s.fleet.vehicles[sid]
             plan = s.phases.plans.get(sid)
@@ -187,6 +192,8 @@ class FlyView:
                 "id": str(sid), "mode": v.mode.value, "armed": "yes" if v.armed else "no",
                 "battery": "?" if pct is None else f"{pct:.0f} %",
                 "link age": f"{age:.1f} s" if np.isfinite(age) else "-",
+                "loss": "-" if quality is None else
+                        f"{100.0 * quality.of(sid).loss_fraction:.0f} %",
                 "to centroid": f"{dist[sid]:.2f} m" if sid in dist else "-",
                 "warnings": "" if plan is None or plan.dropped is None else plan.dropped})
         cells.sort(key=lambda c: c["warnings"] == "")  # warnings first (stable: by id)

@@ -52,6 +52,12 @@ def test_barrier_mission_flies_end_to_end(tmp_path) -> None:
         assert abs(float(r["x"]) - 6.0) < 1.0
         assert -0.5 < float(r["y"]) < 6.5 and 1.5 < float(r["z"]) < 6.5
     assert summary["final_cvt_error_m"] < 0.5
+    # loopback in lockstep loses nothing: every vehicle's sequence numbers without a gap
+    links = summary["links"]
+    assert set(links["vehicles"]) == {"1", "2", "3"}
+    for counts in links["vehicles"].values():
+        assert counts["received"] > 1000 and counts["lost"] == 0 and counts["late"] == 0
+    assert links["links"][0]["parser"]["crc_errors"] == 0
     assert (out / "trajectories_3d.png").stat().st_size > 0
 
     log = mavutil.mavlink_connection(str(out / "flight.tlog"))

@@ -1,0 +1,69 @@
+"""Packets lost on the way from each vehicle, from MAVLink's sequence numbers.
+
+Every MAVLink sender numbers its packets 0..255 in turn, per (system id, component id). A
+packet whose number is ahead of the next expected one by k means k packets lost on the way
+(QGroundControl's link loss counts the same way); one behind it (within half the range) is a
+late or duplicated packet: counted as such, not as loss, and the expectation stays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+_HALF = 128  # a jump this large or more is a packet from the past, not a gap
+
+
+@dataclass
+class StreamCounts:
+    """One sender's counts: packets received, lost (gaps), late or duplicated."""
+
+    received: int = 0
+    lost: int = 0
+    late: int = 0
+
+    @property
+    def loss_fraction(self) -> float:
+        """Lost / (received + lost): 0 before anything was heard."""
+        sent = self.received + self.lost
+        return self.lost / sent if sent else 0.0
+
+
+class LinkQuality:
+    """``note(sys_id, comp_id, seq)`` for every packet heard; ``of(sys_id)`` sums the
+    vehicle's components."""
+
+    def __init__(self) -> None:
+        self._next: dict[tuple[int, int], int] = {}
+        self._counts: dict[tuple[int, int], StreamCounts] = {}
+
+    def note(self, sys_id: int, comp_id: int, seq: int) -> None:
+        key = (sys_id, comp_id)
+        counts = self._counts.get(key)
+        if counts is None:
+            counts = self._counts[key] = StreamCounts()
+        counts.received += 1
+        expected = self._next.get(key)
+        if expected is not None:
+            gap = (seq - expected) & 0xFF
+            if gap >= _HALF:
+                counts.late += 1
+                return
+            counts.lost += gap
+        self._next[key] = (seq + 1) & 0xFF
+
+    def of(self, sys_id: int) -> StreamCounts:
+        """The vehicle's counts over all its components (zeros if never heard)."""
+        total = StreamCounts()
+        for (sid, _), c in self._counts.items():
+            if sid == sys_id:
+                total.received += c.received
+                total.lost += c.lost
+                total.late += c.late
+        return total
+
+    def summary(self) -> dict[str, dict[str, float]]:
+        """{system id: {received, lost, late, loss_fraction}} for `summary.json`."""
+        ids = sorted({sid for sid, _ in self._counts})
+        return {str(sid): {"received": c.received, "lost": c.lost, "late": c.late,
+                           "loss_fraction": round(c.loss_fraction, 6)}
+                for sid in ids for c in [self.of(sid)]}
