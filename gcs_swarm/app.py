@@ -50,13 +50,43 @@ def run_check(path: str) -> int:
     mission = load_or_report(path, err)
     if mission is None:
         return EXIT_BAD_INPUT
-    Console().print(
+    out = Console(soft_wrap=True)  # (long paths and lines: the terminal wraps, not rich)
+    out.print(
         f"{path}: ok — {mission.name}: {mission.vehicles.count} vehicles, "
         f"{type(mission.task).__name__.removesuffix('Task').lower()} task, "
         f"{mission.duration_s:g} s",
         highlight=False,
     )
+    for line in survey_facts(mission):
+        out.print(f"  {line}", highlight=False)
     return EXIT_COMPLETED
+
+
+def survey_facts(mission: Mission) -> list[str]:
+    """What a survey's user checks before flying: where the field is and how big, the
+    flight altitude, footprint and GSD (each also when derived from the others); nothing for
+    other tasks."""
+    import shapely
+
+    from gcs_swarm.mission.domain import SurveyTask
+
+    task = mission.task
+    if not isinstance(task, SurveyTask):
+        return []
+    field = shapely.Polygon(task.field_m)
+    where = f"centred {field.centroid.x:.1f} m east, {field.centroid.y:.1f} m north of the origin"
+    origin = mission.origin
+    if origin is not None:
+        import pymap3d
+
+        lat, lon, _ = pymap3d.enu2geodetic(field.centroid.x, field.centroid.y, 0.0,
+                                           origin.lat_deg, origin.lon_deg, origin.alt_m)
+        where = f"centred at {float(lat):.6f}, {float(lon):.6f}"
+    gsd = "" if task.gsd_cm_px is None else f", GSD {task.gsd_cm_px:.2f} cm/px"
+    return [f"field: {field.area / 1e4:.2f} ha, {where}",
+            f"flight: {task.altitude_m:g} m above the field, footprint "
+            f"{task.footprint_width_m:.1f} m{gsd}, {task.side_overlap:.0%} side overlap, "
+            f"{task.speed_m_s:g} m/s"]
 
 
 def _snapshot_times(mission: Mission) -> list[float]:

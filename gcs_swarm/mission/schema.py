@@ -259,10 +259,11 @@ class ObstacleDoc(StrictModel):
 class CameraDoc(StrictModel):
     """``{footprint: m}`` or ``{sensor_width: mm, focal_length: mm, image_width: px}``."""
 
-    footprint: Positive | None = None
-    sensor_width: Positive | None = None
-    focal_length: Positive | None = None
-    image_width: Annotated[int, Field(ge=1)] | None = None
+    # plausible cameras: a typo of units (metres for mm) is an error, not a 60 km footprint
+    footprint: Annotated[float, Field(gt=0, le=1_000)] | None = None  # m
+    sensor_width: Annotated[float, Field(ge=1, le=100)] | None = None  # mm
+    focal_length: Annotated[float, Field(ge=1, le=2_000)] | None = None  # mm
+    image_width: Annotated[int, Field(ge=100, le=100_000)] | None = None  # px
 
 
 
@@ -275,7 +276,7 @@ class SurveyDoc(StrictModel):
     exclusions: list[Boundary] = []
     obstacles: list[ObstacleDoc] = []
     altitude: Positive | None = None  # m AGL; or derived from gsd
-    gsd: Positive | None = None  # cm/px target ground sampling distance
+    gsd: Annotated[float, Field(gt=0, le=100)] | None = None  # cm/px target ground sampling
     ground_alt: Altitude | None = None  # m AMSL of the field (default origin altitude)
     camera: CameraDoc
     side_overlap: Annotated[float, Field(ge=0, le=0.9)] = 0.2

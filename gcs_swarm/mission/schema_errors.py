@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import difflib
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from pydantic import ValidationError
@@ -55,6 +55,24 @@ def _data_path(data: object, loc: Sequence[int | str], keep_last: bool) -> KeyPa
         elif is_last and keep_last:
             out.append(part)
     return tuple(out)
+
+
+_BOUND_KINDS = {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}
+#: what a value out of its bounds most likely meant (the unit or the form the key takes),
+#: for the values that look like that mistake: key -> (looks like it, hint)
+UNIT_HINTS: dict[str, tuple[Callable[[float], bool], str]] = {
+    "side_overlap": (lambda v: v > 1, "a fraction: 0.7 for 70 %"),
+    "focal_length": (lambda v: v < 1, "millimetres: 8.8 for an 8.8 mm lens, not 0.0088"),
+    "sensor_width": (lambda v: v < 1, "millimetres: 13.2 for a 1-inch sensor"),
+}
+
+
+def _hint(path: tuple[object, ...], kind: str, value: object) -> str | None:
+    """`UNIT_HINTS`' hint for a bound error at ``path``, if the value looks like it."""
+    if not path or kind not in _BOUND_KINDS or not isinstance(value, int | float):
+        return None
+    looks, hint = UNIT_HINTS.get(str(path[-1]), (None, ""))
+    return hint if looks is not None and looks(float(value)) else None
 
 
 def _bound_message(kind: str, ctx: dict[str, Any], value: object) -> str:
@@ -127,6 +145,9 @@ def mission_error_from_validation(
             path = (*path, str(ctx["key"]))
         line = lines.line_of(path)
         message = _message(kind, ctx, err.get("input"), str(err["msg"]))
+        hint = _hint(path, kind, err.get("input"))
+        if hint is not None:
+            message = f"{message} ({hint})"
         found.append((line or 0, order, MissionError(file, line, dotted(path), message)))
     found.sort(key=lambda item: (item[0], item[1]))
     return found[0][2]

@@ -313,3 +313,17 @@ def test_errors_name_the_imported_file(tmp_path: Path) -> None:
         load_mission(path)
     assert str(info.value) == (f"{path}:14: task.survey.field.file: bad.geojson: not valid "
                                "JSON: Expecting property name enclosed in double quotes at line 1")
+
+
+def test_check_says_where_the_field_is_and_how_it_is_flown(capsys) -> None:
+    """`check` of a survey: the field's size and place, and altitude, footprint and GSD (the
+    1-inch 13.2 mm sensor, 8.8 mm lens, 5472 px at 5 m: footprint 13.2 / 8.8 x 5 = 7.5 m,
+    GSD 7.5 m / 5472 px = 0.137 cm/px, as QGroundControl's calculator gives)."""
+    from gcs_swarm.cli import main
+
+    repo = Path(__file__).resolve().parents[2]
+    assert main(["check", str(repo / "missions/examples/rectangular-plot.yaml")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[1].startswith("  field: 0.24 ha, centred at 47.3982")
+    assert out[2] == ("  flight: 5 m above the field, footprint 7.5 m, GSD 0.14 cm/px, 20% "
+                      "side overlap, 1.5 m/s")
