@@ -30,6 +30,13 @@ from shapely.ops import unary_union
 FloatArray = NDArray[np.float64]
 
 _EPS_M = 1e-7  # geometric tolerance: far below any field feature, above float noise
+#: a cell up to this much higher than k swaths still gets k lanes (spaced a hair over a swath):
+#: round-off (a field given in latitude/longitude is off by ~0.1 mm) never adds a lane
+WIDTH_TOL_M = 0.01
+#: a lane's strip is measured this far inside its edges, so that ground of the cell that
+#: only touches the strip's edge (an inner corner on it, or a boundary edge on it up to
+#: round-off) does not stretch the lane; its neighbour's F sweeps that ground
+STRIP_INSET_M = 1e-4
 
 
 @dataclass(frozen=True)
@@ -159,19 +166,30 @@ def decompose(free_track: BaseGeometry) -> list[Cell]:
     return sorted(cells, key=lambda c: (c.y_min_m, c.polygon.bounds[0]))
 
 
+def lane_count(height_m: float, swath_m: float) -> int:
+    """Lanes across a cell ``height_m`` high: ceil((height - WIDTH_TOL_M) / swath), at least 1;
+    none for a cell thinner than WIDTH_TOL_M (a sliver of round-off between two cells, whose
+    F sweeps it; the plan's coverage check patches it should they not)."""
+    if height_m < WIDTH_TOL_M:
+        return 0
+    return max(1, math.ceil((height_m - WIDTH_TOL_M) / swath_m))
+
+
 def cell_lanes(cell: Cell, swath_m: float, depth_m: float,
                reach_m: float = 0.0) -> list[FloatArray]:
     """Lanes of one cell in the track frame, each a (2, 2) [[x0, y], [x1, y]] segment.
 
-    ceil(height / swath) lanes evenly spaced so their swaths tile the cell's across-track
-    extent exactly. Each lane spans the cell's along-track extent over its own strip of the
-    cell (not just its centre line), so where the cell's edge is slanted the lane runs on
-    until the team's rectangle has swept the strip's far corner, but at most ``reach_m``
-    (m) past the centre line's interval; it is then inset by half the along-track depth of
-    F, so F's leading edge just reaches the strip's end.
+    `lane_count` lanes evenly spaced so their swaths tile the cell's across-track extent
+    (strips at most WIDTH_TOL_M wider than a swath). Each lane spans the cell's along-track
+    extent over its own strip of the cell (not just its centre line), so where the cell's
+    edge is slanted the lane runs on until the team's rectangle has swept the strip's far
+    corner, but at most ``reach_m`` (m, inf: no limit) past the centre line's interval; it
+    is then inset by half the along-track depth of F, so F's leading edge just reaches the
+    strip's end. The strip's part of the cell is connected (each line across it meets the
+    cell in one interval), so F sweeps all of it.
     """
     height = cell.y_max_m - cell.y_min_m
-    count = max(1, math.ceil(height / swath_m - 1e-9))
+    count = lane_count(height, swath_m)
     x_lo, _, x_hi, _ = cell.polygon.bounds
     lanes = []
     for k in range(count):
@@ -182,8 +200,9 @@ def cell_lanes(cell: Cell, swath_m: float, depth_m: float,
             continue
         a, b = span
         if reach_m > 0.0:
+            inset = min(STRIP_INSET_M, height / count / 4.0)
             strip = cell.polygon.intersection(
-                box(x_lo - 1.0, y_lo, x_hi + 1.0, y_lo + height / count))
+                box(x_lo - 1.0, y_lo + inset, x_hi + 1.0, y_lo + height / count - inset))
             if not strip.is_empty:
                 sa, _, sb, _ = strip.bounds
                 a, b = max(min(a, sa), a - reach_m), min(max(b, sb), b + reach_m)
@@ -225,6 +244,10 @@ class LaneTally:
     swath_m: float
     tol_m: float
     sure: bool
+    #: each lane's length (m) swept to its strip's ends and, per turn between neighbouring
+    #: lanes of a cell, their across-track spacing (m): a lower bound of the flight time
+    lane_lengths_m: tuple[float, ...] = ()
+    turn_spacings_m: tuple[float, ...] = ()
 
 
 class _Unsure(Exception):
@@ -424,11 +447,12 @@ class _Sweep:
         roots, start = np.unique(root[order], return_index=True)
         k0, k1 = self.slab[roots], self.slab[order[np.r_[start[1:], len(order)] - 1]]
         height = ys[k1 + 1] - ys[k0]  # decompose's: its bounds, off these by self.off
-        ratio = height / swath_m - 1e-9
+        ratio = (height - WIDTH_TOL_M) / swath_m  # as `lane_count`
         slack = (2.0 * (self.off[k0] + self.off[k1 + 1]) + 1e-12 * (1.0 + height)) / swath_m
-        if np.any(np.abs(ratio - np.round(ratio)) <= slack):
+        if np.any(np.abs(ratio - np.round(ratio)) <= slack) or np.any(
+                np.abs(height - WIDTH_TOL_M) <= slack * swath_m):
             raise _Unsure  # the lane count hangs on the cell's exact height
-        n = np.maximum(1, np.ceil(ratio)).astype(np.intp)
+        n = np.where(height < WIDTH_TOL_M, 0, np.maximum(1, np.ceil(ratio))).astype(np.intp)
         cell = np.repeat(np.arange(len(roots)), n)
         j = np.arange(len(cell)) - np.repeat(np.cumsum(n) - n, n)
         h, c = height[cell], n[cell]
@@ -460,4 +484,37 @@ class _Sweep:
             a[i], b[i], tol[i] = cx0 + _EPS_M, cx1 - _EPS_M, 1e-8 * (1.0 + x1 - x0)
         length = np.where(b - a > depth_m, b - a - depth_m, 0.0)
         # tol: float noise of shapely's intersections and of the cells' rounded bounds
-        return LaneTally(len(y), float(length.sum()), float(tol.sum()), True)
+        spacing = height / np.maximum(n, 1)
+        turns = np.repeat(spacing, np.maximum(n - 1, 0))
+        sa, sb = self._strip_extents(ys[k0][cell] + j * h / c, h / c, cell, (k0, k1), start,
+                                     order)
+        lo, hi = np.minimum(a, sa), np.maximum(b, sb)
+        reach = np.where(hi - lo > depth_m, hi - lo - depth_m, 0.0)
+        return LaneTally(len(y), float(length.sum()), float(tol.sum()), True,
+                         tuple(reach.tolist()), tuple(turns.tolist()))
+
+    def _strip_extents(self, y0: FloatArray, height: FloatArray, cell: NDArray[np.intp],
+                       k01: tuple[NDArray[np.intp], NDArray[np.intp]], start: NDArray[np.intp],
+                       order: NDArray[np.intp]) -> tuple[FloatArray, FloatArray]:
+        """(lanes,) along-track extent of each lane's strip [y0, y0 + height] of its cell
+        (what a lane swept to its strip's ends spans), less 1e-6 m for round-off."""
+        ys = self.ys
+        k0, k1 = k01
+        lo = np.full(len(y0), np.inf)
+        hi = np.full(len(y0), -np.inf)
+        for i in range(len(y0)):
+            inset = min(STRIP_INSET_M, height[i] / 4.0)  # as `cell_lanes`
+            a, b = y0[i] + inset, y0[i] + height[i] - inset
+            ka = max(int(np.searchsorted(ys, a, side="right")) - 1, int(k0[cell[i]]))
+            kb = min(int(np.searchsorted(ys, b, side="left")) - 1, int(k1[cell[i]]))
+            for k in range(ka, max(kb, ka) + 1):
+                p = int(order[start[cell[i]] + k - k0[cell[i]]])
+                if k in self.polys:
+                    x_a, _, x_b, _ = self._poly(p).bounds
+                else:
+                    ya, yb = max(a, ys[k]), min(b, ys[k + 1])
+                    x_a = float(np.min(self._x(np.array([self.left[p]] * 2), np.array([ya, yb]))))
+                    x_b = float(np.max(self._x(np.array([self.right[p]] * 2),
+                                               np.array([ya, yb]))))
+                lo[i], hi[i] = min(lo[i], x_a), max(hi[i], x_b)
+        return lo + 1e-6, hi - 1e-6

@@ -81,10 +81,21 @@ def plan_geojson(mission: Mission, plan: SurveyPlan) -> dict[str, Any]:
         "heading_deg": plan.heading_deg,
         "lane_count": plan.lane_count,
         "turn_count": plan.turn_count,
+        "swath_length_m": round(plan.swath_length_m, 3),
         "path_length_m": round(plan.path_length_m, 3),
+        "uncovered_m2": round(plan.uncovered_m2, 6),
         "duration_s": round(plan.duration_s, 3),
     }
     return {"type": "FeatureCollection", "properties": props, "features": features}
+
+
+def _coverage_words(plan: SurveyPlan) -> str:
+    """Whether F(t) sweeps the whole target (the planner's exact check), in words."""
+    if plan.gap_free:
+        return "F(t) sweeps all of it (checked exactly)"
+    share = plan.uncovered_m2 / max(plan.target.area, 1e-9)
+    return (f"{plan.uncovered_m2:.2f} m^2 ({share:.2%}) left unswept: a keep-out hides it "
+            "from every lane F's centre may fly")
 
 
 def summary_lines(mission: Mission, plan: SurveyPlan) -> list[str]:
@@ -103,6 +114,7 @@ def summary_lines(mission: Mission, plan: SurveyPlan) -> list[str]:
         f"  lanes             {plan.lane_count} ({plan.turn_count} turns), "
         f"{plan.swath_length_m:.1f} m of lanes",
         f"  path length       {plan.path_length_m:.1f} m at {task.speed_m_s:g} m/s",
+        f"  coverage          {_coverage_words(plan)}",
         f"  duration          {plan.duration_s:.0f} s ({plan.duration_s / 60:.1f} min)",
         f"  energy / vehicle  {energy.energy_wh:.1f} Wh of a {energy.battery_wh:g} Wh pack "
         f"({energy.battery_fraction:.0%}; {verdict}; hover-power model, see "

@@ -7,12 +7,18 @@ along the lanes at g0 with bounded acceleration, stopping at every corner.
 
 Why depth = footprint / 2: lanes end half a depth (footprint / 4) inside the field, so
 every camera (reaching footprint / 2 ahead of its vehicle) still overlaps the field's edge
-by footprint / 4, a margin for tracking lag. Where the edge is slanted to the lanes, a lane
-runs on until F has swept its whole strip (F's centre up to a footprint past the edge), and
-the F(t) flown (`SurveyPlan.motion`, a `ClippedPath`) is clipped to the field minus the
-keep-outs, so no vehicle leaves the allowed ground. The ground swept by F(t) is inside what
-the cameras see (cells are w/n x depth, the footprint is at least that), so the planner's
-coverage arguments are made with F(t) alone.
+by footprint / 4, a margin for tracking lag. Where the edge is slanted to the lanes or the
+corner is acute, a lane runs on until F has swept its whole strip (F's centre then up to
+half F's diagonal past the edge), and the F(t) flown (`SurveyPlan.motion`, a `ClippedPath`)
+is clipped to the field minus the keep-outs, so no vehicle leaves the allowed ground.
+
+Coverage is a constraint (issue 16): every plan is checked exactly (`sweep_check`: the
+target minus the ground F sweeps along the whole path, shapely); what a keep-out hides from
+a lane gets a patch lane, and `auto` picks the fastest gap-free plan over its candidate
+headings. `SurveyPlan.uncovered_m2` says what is still missed.
+
+The ground swept by F(t) is inside what the cameras see (cells are w/n x depth, the
+footprint is at least that), so the planner's coverage arguments are made with F(t) alone.
 
 All positions are mission-frame ENU metres; headings are compass degrees (0 = lanes running
 north, 90 = east), taken modulo 180.
@@ -20,10 +26,12 @@ north, 90 = east), taken modulo 180.
 
 from __future__ import annotations
 
-import itertools
+import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
 from shapely.geometry import LineString, MultiPoint, Point, Polygon
 from shapely.geometry.base import BaseGeometry
@@ -37,21 +45,29 @@ from gcs_swarm.survey.cells import (
     TrackFrame,
     cell_lanes,
     decompose,
+    lane_count,
     polygons_of,
     region_of,
     tally_lanes,
 )
 from gcs_swarm.survey.clipped import ClippedPath
 from gcs_swarm.survey.routing import Router
+from gcs_swarm.survey.sweep_check import (
+    GAP_FRACTION,
+    gap_free,
+    lanes_uncovered,
+    patch_lanes,
+    uncovered,
+)
 
 FloatArray = NDArray[np.float64]
 
-HEADING_STEP_DEG = 1.0  # brute-force resolution of `auto` (plus every field edge direction)
-_ROUTED_CANDIDATES = 6  # auto: fully route this many of the fewest-lane headings
+HEADING_STEP_DEG = 1.0  # brute-force resolution of `auto` (plus hull and long edges)
+_LONG_EDGES = 16  # auto also tries the directions of the field's this many longest edges
+_MAX_BUILDS = 16  # auto: plans built at most (in the order of their time bounds)
 _SLIVER_M = 1e-4  # replan: uncovered strips thinner than this are float noise
 KEEP_OUT_MARGIN_M = 0.3  # F(t) keeps this far from keep-outs: vehicles lag their centroids
 CENTRE_CLEARANCE_M = 0.2  # ... and F's centre this much farther (the clip stays a straight cut)
-LANE_REACH = 3.0  # lanes run on past a slanted edge by up to this x depth (cell_lanes)
 
 
 @dataclass(frozen=True)
@@ -83,6 +99,12 @@ class SurveyPlan:
     start_s: float
     task: SurveyTask
     target: BaseGeometry
+    uncovered_m2: float = 0.0  # target area F misses along the path (`sweep_check`), m^2
+
+    @property
+    def gap_free(self) -> bool:
+        """F sweeps the whole target (up to GAP_FRACTION of its area)."""
+        return self.uncovered_m2 <= GAP_FRACTION * self.target.area
 
 
 def swath_width_m(task: SurveyTask, n_vehicles: int) -> float:
@@ -232,33 +254,75 @@ def _polyline_length(pts: FloatArray) -> float:
     return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) if len(pts) > 1 else 0.0
 
 
-def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg: float,
-           start_near_m: FloatArray | None, start_s: float, prefix_m: FloatArray | None,
-           router: Router, cells_track: list[Cell] | None = None) -> SurveyPlan:
-    """The plan along ``heading_deg``; ``cells_track``: the target's `decompose` along it,
-    when the caller has it already."""
-    frame = TrackFrame(heading_deg)
-    width = swath_width_m(task, n_vehicles)
-    depth = task.footprint_width_m / 2.0
-    # lanes run past slanted edges by up to half a footprint, but F's centre stays where the
-    # router can join them (the field grown by a quarter footprint, keep-outs left out)
-    reach = _transit_area(task, depth)
-    cells = [[_pull_inside(frame.to_enu_pts(lane), reach) for lane in lanes]
-             for lanes in _track_lanes(target, frame, width, depth, reach_m=LANE_REACH * depth,
-                                       cells=cells_track)
-             if lanes]
-    # every start (cell, end, direction): the shortest whole path wins; from a given point
-    # the transit to the first lane counts too
+def _lane_area(task: SurveyTask, width_m: float, depth_m: float) -> BaseGeometry:
+    """Where F's centre may be on a lane (ENU): the field grown by half F's diagonal (a lane
+    swept to the end of its strip stays that close to the field, see `cell_lanes`), minus
+    keep-outs grown as in `transit_region`. F itself is clipped to the field (`ClippedPath`)."""
+    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
+    reach_m = math.hypot(width_m / 2.0, depth_m / 2.0) + 1e-3
+    return Polygon(task.field_m).buffer(reach_m, join_style="mitre").difference(grown)
+
+
+def _route(cells: list[list[FloatArray]], router: Router, lead: FloatArray | None,
+           prefix_m: FloatArray | None) -> tuple[list[FloatArray], FloatArray]:
+    """Lanes in flight order and the (k, 2) path joining them: of every start (cell, end,
+    direction) the shortest whole path; from a given point the transit to the first lane
+    counts too. ``prefix_m``: where the path starts (a re-plan), else at the first lane."""
     lanes: list[FloatArray] = []
     best_len = np.inf
-    lead = prefix_m if prefix_m is not None else start_near_m
     for first in [(i, r, f) for i in _first_cells(cells, lead) for r in (False, True)
                   for f in (False, True)]:
         cand = _order(cells, first)
         length = _polyline_length(_join(cand, router, lead))
         if length < best_len - 1e-6:
             lanes, best_len = cand, length
-    path2 = _join(lanes, router, prefix_m)  # start_near only picks the start
+    return lanes, _join(lanes, router, prefix_m)  # start_near only picks the start
+
+
+def _lanes_by_cell(task: SurveyTask, target: BaseGeometry, frame: TrackFrame, width: float,
+                   depth: float, centre_area: BaseGeometry,
+                   cells_track: list[Cell] | None) -> list[list[FloatArray]]:
+    """ENU lanes per cell: each swept to its strip's ends (`cell_lanes`, no reach limit),
+    then cut to the ground F's centre may use."""
+    return [[_pull_inside(frame.to_enu_pts(lane), centre_area) for lane in lanes]
+            for lanes in _track_lanes(target, frame, width, depth, reach_m=math.inf,
+                                      cells=cells_track)
+            if lanes]
+
+
+def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg: float,
+           start_near_m: FloatArray | None, start_s: float, prefix_m: FloatArray | None,
+           router: Router, cells_track: list[Cell] | None = None) -> SurveyPlan:
+    """The plan along ``heading_deg``; ``cells_track``: the target's `decompose` along it,
+    when the caller has it already.
+
+    Coverage is checked exactly (`sweep_check.uncovered`: the target minus the ground F
+    sweeps along the whole path); what the lanes miss (a strip's end a keep-out hides from
+    its lane) gets patch lanes, and the check is made again: ``uncovered_m2`` is what is
+    still missed (0 up to round-off for a gap-free plan).
+    """
+    frame = TrackFrame(heading_deg)
+    width = swath_width_m(task, n_vehicles)
+    depth = task.footprint_width_m / 2.0
+    centre_area = _lane_area(task, width, depth).buffer(1e-6)
+    shapely.prepare(centre_area)
+    cells = _lanes_by_cell(task, target, frame, width, depth, centre_area, cells_track)
+    lead = prefix_m if prefix_m is not None else start_near_m
+    lanes, path2 = _route(cells, router, lead, prefix_m)
+    gap = uncovered(target, path2, frame, width, depth)
+    for attempt in range(3):
+        if gap_free(gap, target):
+            break
+        # patch what the path misses; a new order's transits may then miss what the old
+        # ones swept, so at last patch all the lanes alone miss (the path holds them all)
+        basis = gap if attempt < 2 else lanes_uncovered(target, lanes, frame, width, depth)
+        patches = patch_lanes(basis, frame, width, depth, centre_area)
+        if not patches:
+            break
+        cells = sorted([*cells, *([p] for p in patches)],
+                       key=lambda c: float(c[0][0] @ frame.across))
+        lanes, path2 = _route(cells, router, lead, prefix_m)
+        gap = uncovered(target, path2, frame, width, depth)
     if len(path2) == 0:  # nothing to cover: F(t) rests where it is (or at the field's centre)
         rest = prefix_m if prefix_m is not None else np.array(target.centroid.coords[0])
         path2 = np.asarray(rest, dtype=float)[:2].reshape(1, 2)
@@ -284,70 +348,105 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
         start_s=start_s,
         task=task,
         target=target,
+        uncovered_m2=float(gap.area),
     )
 
 
-def candidate_headings_deg(field_m: ArrayLike) -> list[float]:
-    """Headings `auto` tries: every HEADING_STEP_DEG in [0, 180) and each edge's direction."""
-    pts = np.asarray(field_m, dtype=float)
-    d = np.roll(pts, -1, axis=0) - pts
-    edges = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 180.0
+def candidate_headings_deg(region: BaseGeometry) -> list[float]:
+    """Headings `auto` tries: every HEADING_STEP_DEG in [0, 180), the direction of each edge
+    of the region's convex hull and of its _LONG_EDGES longest edges (a detailed boundary
+    has thousands of edges; lanes along its long straight sides and its hull are the ones
+    that save turns)."""
+    hull = shapely.get_coordinates(region.convex_hull.boundary)
+    pts = shapely.get_coordinates(region.boundary, return_index=True)
+    coords, ring = pts
+    same = ring[1:] == ring[:-1]
+    d = (coords[1:] - coords[:-1])[same]
+    longest = d[np.argsort(-np.hypot(d[:, 0], d[:, 1]))[:_LONG_EDGES]]
+    dirs = np.vstack([np.diff(hull, axis=0), longest]) if len(hull) > 1 else longest
+    dirs = dirs[np.hypot(dirs[:, 0], dirs[:, 1]) > 1e-9]
+    edges = np.degrees(np.arctan2(dirs[:, 0], dirs[:, 1])) % 180.0
     grid = np.arange(0.0, 180.0, HEADING_STEP_DEG)
     return sorted({round(float(h), 9) % 180.0 for h in np.concatenate([grid, edges])})
 
 
+def _profile_s(length_m: float, task: SurveyTask) -> float:
+    """Time (s) F takes over one straight segment from rest to rest (`WaypointPath`)."""
+    if length_m <= 0.0:
+        return 0.0
+    return TrapezoidProfile(length_m, task.speed_m_s, task.max_accel_m_s2).duration_s
+
+
+def _least_time_s(lengths_m: Iterable[float], spacings_m: Iterable[float],
+                  task: SurveyTask) -> float:
+    """A lower bound (s) of a plan's flight time: its lanes (each at least as long as the
+    centre-line lane of `tally_lanes`, each a segment of its own) and the turns between
+    neighbouring lanes of a cell (each at least their spacing long); transits and patch
+    lanes only add to it (a path of several segments takes longer than their sum straight)."""
+    return (sum(_profile_s(x, task) for x in lengths_m)
+            + sum(_profile_s(x, task) for x in spacings_m))
+
+
+def _exact_bound(cells: list[Cell], width_m: float, depth_m: float,
+                 task: SurveyTask) -> float:
+    """`_least_time_s` from `decompose`'s cells (where the tally is not sure)."""
+    lengths: list[float] = []
+    spacings: list[float] = []
+    for cell in cells:
+        lanes = cell_lanes(cell, width_m, depth_m)
+        lengths += [float(np.linalg.norm(lane[1] - lane[0])) for lane in lanes]
+        k = lane_count(cell.y_max_m - cell.y_min_m, width_m)
+        spacings += [(cell.y_max_m - cell.y_min_m) / max(k, 1)] * max(len(lanes) - 1, 0)
+    return _least_time_s(lengths, spacings, task)
+
+
 def best_heading_deg(task: SurveyTask, n_vehicles: int, target: BaseGeometry,
                      router: Router, start_near_m: FloatArray | None = None) -> float:
-    """Fields2Cover-style brute force: fewest lanes (turns), then the shortest path."""
+    """The heading `auto` picks: the fastest gap-free plan (`_auto_plan`)."""
     return _auto_plan(task, n_vehicles, target, router, start_near_m, 0.0).heading_deg
+
+
+def _rank(plan: SurveyPlan) -> tuple[bool, float, int, float]:
+    """Gap-free first, then the least flight time, the fewest turns, the shortest path."""
+    return (not plan.gap_free, round(plan.duration_s, 6), plan.turn_count,
+            round(plan.path_length_m, 6))
 
 
 def _auto_plan(task: SurveyTask, n_vehicles: int, target: BaseGeometry, router: Router,
                start_near_m: FloatArray | None, start_s: float) -> SurveyPlan:
-    """The plan `best_heading_deg` picks: of the (at most) _ROUTED_CANDIDATES headings with
-    the fewest lanes and then the least lane length, the one whose whole path is shortest.
+    """The gap-free plan of least flight time over `candidate_headings_deg`.
 
-    Every candidate heading is scored by the sweep (`tally_lanes`); `decompose` is asked
-    only where the sweep is not sure, and for the headings whose place among the finalists
-    the sweep's tolerance leaves open, so the finalists are those exact scores give.
+    Every candidate gets a lower bound of its flight time (`_least_time_s`, from the sweep
+    `tally_lanes`, or `decompose` where the sweep is not sure); candidates are then built
+    in the order of their bounds until the next bound is no better than the best gap-free
+    plan found (then the winner is the fastest of all candidates: on plain fields, where the
+    bound is close) or _MAX_BUILDS are built (irregular fields, where transits between
+    cells make the bound loose: the fastest of the most promising). Should none be
+    gap-free (keep-outs that hide ground from every heading), the plan that misses least
+    wins.
     """
     width = swath_width_m(task, n_vehicles)
     depth = task.footprint_width_m / 2.0
-    cells: dict[float, list[Cell]] = {}  # heading -> decompose, exact, shared with _build
-    # heading -> (lanes, least and most lane length (m)); least = most once exact
-    scores: dict[float, tuple[int, float, float]] = {}
-
-    def exact(h: float) -> None:
-        cells[h] = decompose(TrackFrame(h).to_track(target))
-        lanes = _track_lanes(target, TrackFrame(h), width, depth, cells=cells[h])
-        swath = sum(float(np.linalg.norm(lane[1] - lane[0])) for c in lanes for lane in c)
-        scores[h] = (sum(len(c) for c in lanes), swath, swath)
-
-    for h in candidate_headings_deg(task.field_m):
+    cells: dict[float, list[Cell]] = {}  # heading -> decompose, shared with _build
+    bounds: dict[float, float] = {}
+    for h in candidate_headings_deg(target):
         tally = tally_lanes(TrackFrame(h).to_track(target), width, depth)
         if tally.sure:
-            scores[h] = (tally.count, tally.swath_m - tally.tol_m, tally.swath_m + tally.tol_m)
+            bounds[h] = _least_time_s(tally.lane_lengths_m, tally.turn_spacings_m, task)
         else:
-            exact(h)
-    fewest = min(s[0] for s in scores.values())
-    group = [h for h, s in scores.items() if s[0] == fewest]
-    while True:
-        # the finalists are among those that may beat the _ROUTED_CANDIDATES-th best
-        most = sorted(scores[h][2] for h in group)
-        bar = most[_ROUTED_CANDIDATES - 1] if len(most) >= _ROUTED_CANDIDATES else np.inf
-        near = sorted((h for h in group if scores[h][1] <= bar), key=lambda h: scores[h][1])
-        # their order is settled where no two tolerance bands overlap
-        settled = len(near) <= _ROUTED_CANDIDATES and all(
-            scores[a][2] < scores[b][1] for a, b in itertools.pairwise(near))
-        vague = [h for h in near if h not in cells]
-        if settled or not vague:
+            cells[h] = decompose(TrackFrame(h).to_track(target))
+            bounds[h] = _exact_bound(cells[h], width, depth, task)
+    best: SurveyPlan | None = None
+    for built, h in enumerate(sorted(bounds, key=lambda k: (bounds[k], k))):
+        if built >= _MAX_BUILDS or (best is not None and best.gap_free
+                                    and bounds[h] >= best.duration_s - 1e-6):
             break
-        for h in vague:
-            exact(h)
-    finalists = sorted((scores[h][1], h) for h in near)[:_ROUTED_CANDIDATES]
-    plans = [_build(task, target, n_vehicles, h, start_near_m, start_s, None, router,
-                    cells.get(h)) for _, h in finalists]
-    return min(plans, key=lambda p: (p.turn_count, p.path_length_m))
+        plan = _build(task, target, n_vehicles, h, start_near_m, start_s, None, router,
+                      cells.get(h))
+        if best is None or _rank(plan) < _rank(best):
+            best = plan
+    assert best is not None
+    return best
 
 
 def plan_survey(task: SurveyTask, n_vehicles: int, *,

@@ -46,12 +46,9 @@ def test_fly_example_survey_covers_the_field_safely(name, tmp_path) -> None:
 
 
 def _assert_no_wide_gap(name: str, result: dict) -> None:
-    if name.startswith("irregular-field") and result["gap_m"] > 0.5:
-        # known since the camera yaws along the lanes (heading 47 here): a lane-aligned
-        # square leaves 0.7-0.8 m uncovered in the field's acute corners, which north-up
-        # squares reached by their diagonal; the planner does not cover corners (issue 16)
-        pytest.xfail(f"issue 16: gap {result['gap_m']:.2f} m in the irregular field's corners")
-    assert result["gap_m"] <= 0.5, result
+    # issue 5: no uncovered gap wider than 0.5 m; the irregular field's acute corners too
+    # (issue 16: lanes run on until F has swept their strip's far corner)
+    assert result["gap_m"] <= 0.5, (name, result)
 
 
 def _assert_yaw_on_the_wire(out: Path, summary: dict, heading_deg: float) -> None:

@@ -141,8 +141,10 @@ def test_non_convex_field_with_exclusion_fully_covered_and_safe(heading) -> None
     # lanes alone (without the ground swept in turns) near the round keep-out: 99.7 %;
     # edges slanted to the lanes leave corner triangles F cannot reach inside the field
     assert frac >= (0.99 if heading in (0.0, 90.0) else 0.94)
-    if heading == 33.0:  # measured 41.9 m^2 of 1,550 m^2 (2.7 %): a known limitation
-        assert uncovered_m2(plan) <= 0.03 * plan.target.area
+    # issue 16: coverage is a constraint at every heading (33 degrees left 2.7 % before);
+    # 1e-6 of the area is the issue's bound
+    assert plan.gap_free
+    assert uncovered_m2(plan) <= 1e-6 * plan.target.area
 
 
 def test_auto_heading_fewest_turns_on_thin_rotated_rectangle() -> None:

@@ -1,0 +1,34 @@
+# Fields2Cover comparison (README "Field surveys"): an L-shaped 60 x 60 m field (30 m arms), 10 m swath, one vehicle,
+# the same field in latitude/longitude (WGS-84) about PX4 SITL's home.
+# `gcs-swarm plan` of this file gives the README's figures (tests/survey/test_fields2cover.py).
+name: f2c-l-field-geodetic
+frame: geodetic
+origin: {lat: 47.397742, lon: 8.545594, alt: 488}
+seed: 1
+duration: 900
+vehicles:
+  count: 1
+  initial_positions: [[0, 0, 0]]
+  max_speed: 3.0
+  sensing_range: 2.0
+  comm_range: 20.0
+control:
+  law: repulsive
+  gains: [2.0, 2.0, 2.0]
+  repulsion: {gains: [1, 1, 1], distance: 0.5}
+task:
+  survey:
+    field:
+      - [47.3977420000, 8.5455940000]
+      - [47.3977419972, 8.5463887493]
+      - [47.3980118127, 8.5463887533]
+      - [47.3980118147, 8.5459913767]
+      - [47.3982816302, 8.5459913787]
+      - [47.3982816309, 8.5455940000]
+    altitude: 2
+    camera: {footprint: 10.0}
+    side_overlap: 0.0
+    heading: auto
+    speed: 1.0
+    max_accel: 0.5
+end_action: land
