@@ -39,6 +39,27 @@ def _signed_area(poly_b: FloatArray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
+def first_repeat(pts: FloatArray, tol: float, *, by_later: bool = False
+                 ) -> tuple[int, int] | None:
+    """Two vertices a < b at most ``tol`` apart, as (a, b): the first such pair in (a, b)
+    order, or with ``by_later`` the smallest b and its nearest a; None when all are apart.
+    O(n log n): a k-d tree's close pairs, never an (n, n) array of distances (a 40 000-vertex
+    outline would need 35 GB)."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(pts).query_pairs(tol, output_type="ndarray")
+    if len(pairs) == 0:
+        return None
+    pairs = np.sort(pairs, axis=1)
+    if not by_later:
+        a, b = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))[0]]
+        return int(a), int(b)
+    b = int(pairs[:, 1].min())
+    cand = pairs[pairs[:, 1] == b, 0]
+    gaps = np.linalg.norm(pts[cand] - pts[b], axis=1)
+    return int(cand[int(np.argmin(gaps))]), b
+
+
 def _check_simple(poly_b: FloatArray, tol_m: float) -> float:
     """Reject zero-area and self-intersecting outlines; return the signed area (m^2)."""
     poly = shapely.Polygon(poly_b)
@@ -79,10 +100,9 @@ class PlanarRegion:
         if not np.all(np.isfinite(verts)):
             raise GeometryError("region vertices must be finite numbers")
         tol = float(planarity_tol_m)
-        diff = np.linalg.norm(verts[:, None, :] - verts[None, :, :], axis=2)
-        rep_a, rep_b = np.nonzero(np.triu(diff <= tol, k=1))
-        if rep_a.size:
-            a, b = int(rep_a[0]), int(rep_b[0])
+        repeat = first_repeat(verts, tol)
+        if repeat is not None:
+            a, b = repeat
             hint = " (do not repeat e1 to close the outline)" if a == 0 and b == l - 1 else ""
             raise GeometryError(f"region vertex e{b + 1} repeats vertex e{a + 1}{hint}")
 
@@ -141,10 +161,9 @@ class PlanarRegion:
         rot, origin = T[:3, :3], T[:3, 3]
         if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-9) or np.linalg.det(rot) < 0:
             raise GeometryError("T_world_from_b's rotation block is not a proper rotation")
-        diff = np.linalg.norm(poly[:, None, :] - poly[None, :, :], axis=2)
-        rep_a, rep_b = np.nonzero(np.triu(diff <= 1e-9, k=1))
-        if rep_a.size:
-            raise GeometryError(f"polygon vertex {rep_b[0]} repeats vertex {rep_a[0]}")
+        repeat = first_repeat(poly, 1e-9)
+        if repeat is not None:
+            raise GeometryError(f"polygon vertex {repeat[1]} repeats vertex {repeat[0]}")
         area = _check_simple(poly, 1e-9)
         if area < 0.0:
             poly = poly[::-1].copy()

@@ -11,6 +11,8 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
+from gcs_swarm.geometry.region import first_repeat
+
 _REPEAT_TOL_M = 0.01  # two vertices closer than 1 cm are one vertex given twice
 _MIN_AREA_M2 = 0.01
 
@@ -22,11 +24,10 @@ def polygon_problem(points_m: NDArray[np.float64]) -> str | None:
         return f"a polygon needs at least 3 vertices, got {count}"
     if not np.all(np.isfinite(points_m)):
         return "the vertices must be finite numbers"
-    for b in range(1, count):
-        gaps = np.hypot(*(points_m[:b] - points_m[b]).T)
-        a = int(np.argmin(gaps))
-        if gaps[a] < _REPEAT_TOL_M:
-            return f"vertex {b + 1} repeats vertex {a + 1}"
+    repeat = first_repeat(points_m, _REPEAT_TOL_M * (1.0 - 1e-12), by_later=True)
+    if repeat is not None:  # (closer than 1 cm: the tree's "at most", a hair inside)
+        a, b = repeat
+        return f"vertex {b + 1} repeats vertex {a + 1}"
     centred_m = points_m - points_m.mean(axis=0)
     extent_m = float(np.ptp(points_m, axis=0).max())
     # Distance of the vertices from their best-fit line (not the signed area: a bow-tie's
@@ -50,7 +51,7 @@ def _edge_name(i: int, count: int) -> str:
 def _crossing(points_m: NDArray[np.float64]) -> str | None:
     """Name the first two edges that cross or overlap (only run on invalid outlines)."""
     count = len(points_m)
-    edges = [shapely.LineString([points_m[i], points_m[(i + 1) % count]]) for i in range(count)]
+    edges = shapely.linestrings(np.stack([points_m, np.roll(points_m, -1, axis=0)], axis=1))
     for i in range(count):  # spikes first: the clearer message for a doubled-back vertex
         j = (i + 1) % count
         back = points_m[i] - points_m[j]
@@ -59,11 +60,14 @@ def _crossing(points_m: NDArray[np.float64]) -> str | None:
         if cos_angle > 1 - 1e-6:  # the edges leave the vertex in the same direction
             return (f"the outline doubles back on itself at vertex {j + 1} "
                     f"(edges {_edge_name(i, count)} and {_edge_name(j, count)} overlap)")
-    for i in range(count):
-        for j in range(i + 2, count):
-            if i == 0 and j == count - 1:
-                continue  # adjacent through the closing edge
-            if edges[i].intersects(edges[j]):
-                return (f"edges {_edge_name(i, count)} and {_edge_name(j, count)} cross: the "
-                        "boundary must not cross itself (are the vertices in order around it?)")
-    return None
+    # every pair of edges whose boxes meet, from a spatial index (O(n log n) for an outline
+    # of thousands of vertices), then the first pair (in edge order) that really meets
+    tree = shapely.STRtree(edges)
+    first, second = tree.query(edges, predicate="intersects")
+    apart = (second >= first + 2) & ~((first == 0) & (second == count - 1))
+    hits = sorted(zip(first[apart].tolist(), second[apart].tolist(), strict=True))
+    if not hits:
+        return None
+    i, j = hits[0]
+    return (f"edges {_edge_name(i, count)} and {_edge_name(j, count)} cross: the "
+            "boundary must not cross itself (are the vertices in order around it?)")

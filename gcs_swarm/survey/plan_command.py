@@ -20,6 +20,7 @@ from shapely.geometry import Polygon
 
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_COMPLETED, MissionError
 from gcs_swarm.mission.domain import Mission, Origin, SurveyTask
+from gcs_swarm.survey.detail import SIMPLIFY_TOL_M
 from gcs_swarm.survey.energy import estimate_energy
 from gcs_swarm.survey.mission_plan import plan_for_mission
 from gcs_swarm.survey.planner import SurveyPlan
@@ -84,6 +85,9 @@ def plan_geojson(mission: Mission, plan: SurveyPlan) -> dict[str, Any]:
         "swath_length_m": round(plan.swath_length_m, 3),
         "path_length_m": round(plan.path_length_m, 3),
         "uncovered_m2": round(plan.uncovered_m2, 6),
+        "boundary_vertices": plan.boundary_vertices[0],
+        "planned_vertices": plan.boundary_vertices[1],
+        "simplify_tolerance_m": SIMPLIFY_TOL_M,
         "duration_s": round(plan.duration_s, 3),
     }
     return {"type": "FeatureCollection", "properties": props, "features": features}
@@ -96,6 +100,16 @@ def _coverage_words(plan: SurveyPlan) -> str:
     share = plan.uncovered_m2 / max(plan.target.area, 1e-9)
     return (f"{plan.uncovered_m2:.2f} m^2 ({share:.2%}) left unswept: a keep-out hides it "
             "from every lane F's centre may fly")
+
+
+def _simplified_words(plan: SurveyPlan) -> list[str]:
+    """A line on the simplification of a detailed boundary (`survey.detail`), if any."""
+    full, used = plan.boundary_vertices
+    if used >= full:
+        return []
+    return [f"  boundary          {full} vertices, lanes laid over {used} (simplified within "
+            f"{SIMPLIFY_TOL_M:g} m and grown by it, so it holds the whole field; coverage "
+            "checked against every vertex)"]
 
 
 def summary_lines(mission: Mission, plan: SurveyPlan) -> list[str]:
@@ -115,6 +129,7 @@ def summary_lines(mission: Mission, plan: SurveyPlan) -> list[str]:
         f"{plan.swath_length_m:.1f} m of lanes",
         f"  path length       {plan.path_length_m:.1f} m at {task.speed_m_s:g} m/s",
         f"  coverage          {_coverage_words(plan)}",
+        *_simplified_words(plan),
         f"  duration          {plan.duration_s:.0f} s ({plan.duration_s / 60:.1f} min)",
         f"  energy / vehicle  {energy.energy_wh:.1f} Wh of a {energy.battery_wh:g} Wh pack "
         f"({energy.battery_fraction:.0%}; {verdict}; hover-power model, see "

@@ -51,6 +51,7 @@ from gcs_swarm.survey.cells import (
     tally_lanes,
 )
 from gcs_swarm.survey.clipped import ClippedPath
+from gcs_swarm.survey.detail import SIMPLIFY_TOL_M, covering, inside, vertex_count
 from gcs_swarm.survey.routing import Router
 from gcs_swarm.survey.sweep_check import (
     GAP_FRACTION,
@@ -100,6 +101,9 @@ class SurveyPlan:
     task: SurveyTask
     target: BaseGeometry
     uncovered_m2: float = 0.0  # target area F misses along the path (`sweep_check`), m^2
+    #: the target's vertices, and those of the outline the lanes were laid over (fewer when
+    #: a detailed boundary was simplified, `detail`)
+    boundary_vertices: tuple[int, int] = (0, 0)
 
     @property
     def gap_free(self) -> bool:
@@ -259,8 +263,8 @@ def _lane_area(task: SurveyTask, width_m: float, depth_m: float) -> BaseGeometry
     swept to the end of its strip stays that close to the field, see `cell_lanes`), minus
     keep-outs grown as in `transit_region`. F itself is clipped to the field (`ClippedPath`)."""
     grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
-    reach_m = math.hypot(width_m / 2.0, depth_m / 2.0) + 1e-3
-    return Polygon(task.field_m).buffer(reach_m, join_style="mitre").difference(grown)
+    reach_m = math.hypot(width_m / 2.0, depth_m / 2.0) + SIMPLIFY_TOL_M + 1e-3
+    return covering(Polygon(task.field_m)).buffer(reach_m, join_style="mitre").difference(grown)
 
 
 def _route(cells: list[list[FloatArray]], router: Router, lead: FloatArray | None,
@@ -306,7 +310,8 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
     depth = task.footprint_width_m / 2.0
     centre_area = _lane_area(task, width, depth).buffer(1e-6)
     shapely.prepare(centre_area)
-    cells = _lanes_by_cell(task, target, frame, width, depth, centre_area, cells_track)
+    ground = covering(target)  # lanes over a detailed outline's simplification (`detail`)
+    cells = _lanes_by_cell(task, ground, frame, width, depth, centre_area, cells_track)
     lead = prefix_m if prefix_m is not None else start_near_m
     lanes, path2 = _route(cells, router, lead, prefix_m)
     gap = uncovered(target, path2, frame, width, depth)
@@ -333,7 +338,7 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
         lanes=tuple(lanes),
         path_m=path_m,
         region0=region0,
-        motion=ClippedPath(motion, allowed_region(task), task.altitude_m,
+        motion=ClippedPath(motion, inside(allowed_region(task)), task.altitude_m,
                            keep_out=_keep_out(task).buffer(KEEP_OUT_MARGIN_M, quad_segs=4)),
         path_motion=motion,
         lane_count=len(lanes),
@@ -349,21 +354,24 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
         task=task,
         target=target,
         uncovered_m2=float(gap.area),
+        boundary_vertices=(vertex_count(target), vertex_count(ground)),
     )
 
 
 def candidate_headings_deg(region: BaseGeometry) -> list[float]:
-    """Headings `auto` tries: every HEADING_STEP_DEG in [0, 180), the direction of each edge
-    of the region's convex hull and of its _LONG_EDGES longest edges (a detailed boundary
-    has thousands of edges; lanes along its long straight sides and its hull are the ones
-    that save turns)."""
-    hull = shapely.get_coordinates(region.convex_hull.boundary)
-    pts = shapely.get_coordinates(region.boundary, return_index=True)
-    coords, ring = pts
-    same = ring[1:] == ring[:-1]
-    d = (coords[1:] - coords[:-1])[same]
-    longest = d[np.argsort(-np.hypot(d[:, 0], d[:, 1]))[:_LONG_EDGES]]
-    dirs = np.vstack([np.diff(hull, axis=0), longest]) if len(hull) > 1 else longest
+    """Headings `auto` tries: every HEADING_STEP_DEG in [0, 180), and the directions of the
+    _LONG_EDGES longest edges of the region's convex hull and of its own rings (a detailed
+    boundary has thousands of edges: lanes along its long straight sides and its hull are
+    the ones that save turns)."""
+
+    def longest(pts: FloatArray, ring: NDArray[np.intp]) -> FloatArray:
+        d = (pts[1:] - pts[:-1])[ring[1:] == ring[:-1]]
+        return d[np.argsort(-np.hypot(d[:, 0], d[:, 1]))[:_LONG_EDGES]]
+
+    hull_pts, hull_ring = shapely.get_coordinates(region.convex_hull.boundary,
+                                                  return_index=True)
+    pts, ring = shapely.get_coordinates(region.boundary, return_index=True)
+    dirs = np.vstack([longest(hull_pts, hull_ring), longest(pts, ring)])
     dirs = dirs[np.hypot(dirs[:, 0], dirs[:, 1]) > 1e-9]
     edges = np.degrees(np.arctan2(dirs[:, 0], dirs[:, 1])) % 180.0
     grid = np.arange(0.0, 180.0, HEADING_STEP_DEG)
@@ -429,12 +437,13 @@ def _auto_plan(task: SurveyTask, n_vehicles: int, target: BaseGeometry, router: 
     depth = task.footprint_width_m / 2.0
     cells: dict[float, list[Cell]] = {}  # heading -> decompose, shared with _build
     bounds: dict[float, float] = {}
-    for h in candidate_headings_deg(target):
-        tally = tally_lanes(TrackFrame(h).to_track(target), width, depth)
+    ground = covering(target)  # as `_build` lays the lanes
+    for h in candidate_headings_deg(ground):
+        tally = tally_lanes(TrackFrame(h).to_track(ground), width, depth)
         if tally.sure:
             bounds[h] = _least_time_s(tally.lane_lengths_m, tally.turn_spacings_m, task)
         else:
-            cells[h] = decompose(TrackFrame(h).to_track(target))
+            cells[h] = decompose(TrackFrame(h).to_track(ground))
             bounds[h] = _exact_bound(cells[h], width, depth, task)
     best: SurveyPlan | None = None
     for built, h in enumerate(sorted(bounds, key=lambda k: (bounds[k], k))):
@@ -459,7 +468,7 @@ def plan_survey(task: SurveyTask, n_vehicles: int, *,
     if n_vehicles < 1:
         raise ValueError(f"a survey needs at least one vehicle, got {n_vehicles}")
     target = target_region(task)
-    router = Router(transit_region(task))
+    router = Router(inside(transit_region(task)))
     near = None if start_near_m is None else np.asarray(start_near_m, dtype=float)
     if task.lane_heading_deg is None:  # the winner is built already, with these arguments
         return _auto_plan(task, n_vehicles, target, router, near, start_s)
@@ -520,7 +529,7 @@ def replan_remaining(plan: SurveyPlan, progress_s: float, n_remaining: int) -> S
         _SLIVER_M, join_style="mitre")
     remaining = region_of(rest.intersection(plan.target)) if polygons_of(rest) else rest
     here = centre_at(plan, progress_s)[:2]
-    router = Router(transit_region(plan.task))
+    router = Router(inside(transit_region(plan.task)))
     return _build(plan.task, remaining, n_remaining, plan.heading_deg, here, progress_s, here,
                   router)
 

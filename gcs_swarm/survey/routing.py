@@ -1,9 +1,13 @@
 """Shortest transit between two points inside a polygonal region (visibility graph).
 
 Turns between lanes and transits between cells must not cut across an exclusion zone or
-leave the field; the shortest such path bends only at the region's vertices, so Dijkstra on
-the visibility graph of the region's vertices finds it. Falls back to the straight segment
-when the endpoints cannot be joined inside the region (e.g. it is in disjoint pieces).
+leave the field; the shortest such path bends only at the region's reflex vertices (where
+the free ground turns away: a notch of the field, a corner of a hole), so Dijkstra on the
+visibility graph of those vertices finds it. The graph is built as Dijkstra reaches a
+vertex (what it sees, with shapely's prepared `covers`), never for all pairs at once: a
+detailed boundary has thousands of vertices and most routes are a straight segment. Falls
+back to the straight segment when the endpoints cannot be joined inside the region (e.g.
+it is in disjoint pieces).
 """
 
 from __future__ import annotations
@@ -15,9 +19,29 @@ import shapely
 from numpy.typing import NDArray
 from shapely.geometry import Point
 from shapely.geometry.base import BaseGeometry
+from shapely.geometry.polygon import orient
 from shapely.ops import nearest_points
 
+from gcs_swarm.survey.cells import polygons_of
+
 FloatArray = NDArray[np.float64]
+
+
+def _reflex_vertices(region: BaseGeometry) -> FloatArray:
+    """(k, 2) the vertices of ``region``'s rings where the free ground turns right (reflex
+    for it: a notch of the outline, a corner of a hole), the only places a shortest path
+    inside it bends."""
+    out = []
+    for poly in polygons_of(region):
+        oriented = orient(poly, sign=1.0)  # shell counter-clockwise, holes clockwise
+        for ring in [oriented.exterior, *oriented.interiors]:
+            pts = np.asarray(ring.coords)[:-1]
+            d_in = pts - np.roll(pts, 1, axis=0)
+            d_out = np.roll(pts, -1, axis=0) - pts
+            cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
+            size = np.hypot(*d_in.T) * np.hypot(*d_out.T)
+            out.append(pts[cross < -1e-12 * size])  # the free ground on the left: a right turn
+    return np.vstack(out) if out else np.zeros((0, 2))
 
 
 class Router:
@@ -30,16 +54,9 @@ class Router:
         self._region = region
         self._inside = region.buffer(tol_m)
         shapely.prepare(self._inside)
-        verts = shapely.get_coordinates(region.boundary)
+        verts = _reflex_vertices(region)
         self._verts = np.unique(np.round(verts, 9), axis=0) if len(verts) else np.zeros((0, 2))
-        n = len(self._verts)
-        self._adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
-        i, j = np.triu_indices(n, k=1)
-        seen = self._visible_many(self._verts[i], self._verts[j])
-        for a, b in zip(i[seen].tolist(), j[seen].tolist(), strict=True):  # i, then j ascending
-            d = float(np.linalg.norm(self._verts[b] - self._verts[a]))
-            self._adj[a].append((b, d))
-            self._adj[b].append((a, d))
+        self._adj: dict[int, list[tuple[int, float]]] = {}  # vertex -> those it sees, lazily
         self._paths: dict[bytes, FloatArray] = {}
         self._links: dict[bytes, list[tuple[int, float]]] = {}
 
@@ -52,6 +69,13 @@ class Router:
             lines = shapely.linestrings(np.stack([a[far], b[far]], axis=1))
             out[far] = shapely.covers(self._inside, lines)
         return out
+
+    def _neighbours(self, i: int) -> list[tuple[int, float]]:
+        """(vertex, distance m) of every other vertex vertex i sees, vertices ascending."""
+        if i not in self._adj:
+            others = self._links_of(self._verts[i])
+            self._adj[i] = [(j, d) for j, d in others if j != i]
+        return self._adj[i]
 
     def _visible(self, a: FloatArray, b: FloatArray) -> bool:
         return bool(self._visible_many(a[None, :], b[None, :])[0])
@@ -110,7 +134,7 @@ class Router:
                 break
             if d > dist.get(node, np.inf):
                 continue
-            out = links[s_idx] if node == s_idx else self._adj[node]
+            out = links[s_idx] if node == s_idx else self._neighbours(node)
             nbrs = list(out)
             if node in goal_links:
                 nbrs.append((g_idx, goal_links[node]))
