@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
-from shapely.geometry import LineString, MultiPoint, Point, Polygon
+from shapely.geometry import LineString, MultiPoint, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
 
@@ -52,6 +52,7 @@ from gcs_swarm.survey.cells import (
 )
 from gcs_swarm.survey.clipped import ClippedPath
 from gcs_swarm.survey.detail import SIMPLIFY_TOL_M, covering, inside, vertex_count
+from gcs_swarm.survey.keep_outs import fill_small_holes, grown_keep_out, keep_out
 from gcs_swarm.survey.routing import Router
 from gcs_swarm.survey.sweep_check import (
     GAP_FRACTION,
@@ -104,6 +105,8 @@ class SurveyPlan:
     #: the target's vertices, and those of the outline the lanes were laid over (fewer when
     #: a detailed boundary was simplified, `detail`)
     boundary_vertices: tuple[int, int] = (0, 0)
+    #: detours round small keep-outs (a lane in k + 1 pieces has k); ``lanes`` lists pieces
+    detour_count: int = 0
 
     @property
     def gap_free(self) -> bool:
@@ -116,43 +119,27 @@ def swath_width_m(task: SurveyTask, n_vehicles: int) -> float:
     return n_vehicles * task.footprint_width_m * (1.0 - task.side_overlap)
 
 
-def _keep_out(task: SurveyTask) -> BaseGeometry:
-    zones: list[BaseGeometry] = [Polygon(z) for z in task.exclusions_m]
-    for obs in task.obstacles:
-        outline = np.asarray(obs.outline_m, dtype=float)
-        shape = Point(outline[0]) if len(outline) < 3 else Polygon(outline)
-        zones.append(shape.buffer(obs.inflate_m))
-    return unary_union(zones)
-
-
-def _transit_area(task: SurveyTask, depth_m: float) -> BaseGeometry:
-    """Where F's centre may be at a lane end: the field grown by 2 x depth = a footprint (a
-    lane run past a slanted edge; F itself is clipped to the field), minus keep-outs grown
-    as in `transit_region` (ENU)."""
-    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
-    field = Polygon(task.field_m).buffer(2.0 * depth_m, join_style="mitre")
-    return field.difference(grown)
-
-
 def transit_region(task: SurveyTask) -> BaseGeometry:
     """Where F's centre may travel between lanes: the field minus keep-out zones (ENU)."""
     # F's centre keeps clear of the ground F is clipped off (allowed_region), so the clip
     # is a straight cut that leaves F convex (see ClippedPath)
-    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
+    grown = grown_keep_out(task, KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M)
     return Polygon(task.field_m).difference(grown)
 
 
 def allowed_region(task: SurveyTask) -> BaseGeometry:
     """Where vehicles may fly during the survey: the field minus keep-outs grown by
     KEEP_OUT_MARGIN_M (tracking lag), ENU. F(t) is clipped to it (`ClippedPath`)."""
-    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M, quad_segs=4)
+    grown = grown_keep_out(task, KEEP_OUT_MARGIN_M)
     return region_of(Polygon(task.field_m).difference(grown))
 
 
 def target_region(task: SurveyTask) -> BaseGeometry:
-    """The ground to cover: field minus headland, exclusions and inflated obstacles (ENU)."""
+    """The ground to cover: field minus headland, exclusions and inflated obstacles (ENU);
+    keep-outs grown round (the least ground left out; F's centre keeps out of their mitred
+    growth, which holds it, and F's rectangle reaches the difference)."""
     inner = Polygon(task.field_m).buffer(-task.headland_m, join_style="mitre")
-    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
+    grown = keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
     return region_of(inner.difference(grown))
 
 
@@ -191,6 +178,21 @@ def _pull_inside(lane: FloatArray, region: BaseGeometry) -> FloatArray:
     return np.asarray(piece, dtype=float)
 
 
+def _pieces_inside(lane: FloatArray, region: BaseGeometry) -> FloatArray:
+    """The lane (2, 2) cut to its pieces inside ``region``, in order along it, as one
+    (2k, 2) array (piece i is rows 2i, 2i + 1): a lane across a small keep-out comes out in
+    two pieces, joined in flight by a detour; the lane itself if nothing is inside."""
+    cut = LineString(lane).intersection(region)
+    pieces = [np.asarray(g.coords)[[0, -1]] for g in getattr(cut, "geoms", [cut])
+              if isinstance(g, LineString) and not g.is_empty and g.length > 1e-6]
+    if not pieces:
+        return lane
+    d = lane[1] - lane[0]
+    pieces = [p if np.dot(p[1] - p[0], d) >= 0 else p[::-1] for p in pieces]
+    pieces.sort(key=lambda p: float(np.dot(p[0] - lane[0], d)))
+    return np.vstack(pieces)
+
+
 _Entry = tuple[int, bool, bool]  # (cell index, lanes reversed, first lane flipped)
 
 
@@ -211,7 +213,7 @@ def _order(cells: list[list[FloatArray]], first: _Entry) -> list[FloatArray]:
             for rev in (False, True):
                 for flip in (False, True):
                     seq = lanes[::-1] if rev else lanes
-                    entry = seq[0][1] if flip else seq[0][0]
+                    entry = seq[0][-1] if flip else seq[0][0]
                     d = float(np.linalg.norm(entry - here))
                     if best is None or d < best[0] - 1e-9:
                         best = (d, i, rev, flip)
@@ -222,7 +224,7 @@ def _order(cells: list[list[FloatArray]], first: _Entry) -> list[FloatArray]:
         for k, lane in enumerate(seq):
             forward = (k % 2 == 0) != flip
             ordered.append(lane if forward else lane[::-1])
-        here = ordered[-1][1]
+        here = ordered[-1][-1]
     return ordered
 
 
@@ -231,7 +233,7 @@ def _first_cells(cells: list[list[FloatArray]], lead_m: FloatArray | None) -> li
     if lead_m is None or len(cells) <= 3:
         return sorted({0, len(cells) - 1}) if lead_m is None and cells else list(range(len(cells)))
     here = np.asarray(lead_m, dtype=float)[:2]
-    gaps = [min(float(np.linalg.norm(p - here)) for lane in (c[0], c[-1]) for p in lane)
+    gaps = [min(float(np.linalg.norm(p - here)) for lane in (c[0], c[-1]) for p in lane[[0, -1]])
             for c in cells]
     return [int(i) for i in np.argsort(gaps)[:3]]
 
@@ -242,11 +244,11 @@ def _join(lanes: list[FloatArray], router: Router, prefix_m: FloatArray | None) 
     here = None if prefix_m is None else np.asarray(prefix_m, dtype=float)[:2]
     if here is not None:
         pts.append(here)
-    for lane in lanes:
-        if here is not None:
-            pts.extend(router.path(here, lane[0])[1:-1])
-        pts.extend([lane[0], lane[1]])
-        here = lane[1]
+    for piece in (p for lane in lanes for p in lane.reshape(-1, 2, 2)):
+        if here is not None:  # between pieces of a lane: the detour round a small keep-out
+            pts.extend(router.path(here, piece[0])[1:-1])
+        pts.extend([piece[0], piece[1]])
+        here = piece[1]
     out = [pts[0]] if pts else []
     for p in pts[1:]:
         if np.linalg.norm(p - out[-1]) > 1e-9:
@@ -262,7 +264,7 @@ def _lane_area(task: SurveyTask, width_m: float, depth_m: float) -> BaseGeometry
     """Where F's centre may be on a lane (ENU): the field grown by half F's diagonal (a lane
     swept to the end of its strip stays that close to the field, see `cell_lanes`), minus
     keep-outs grown as in `transit_region`. F itself is clipped to the field (`ClippedPath`)."""
-    grown = _keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
+    grown = grown_keep_out(task, KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M)
     reach_m = math.hypot(width_m / 2.0, depth_m / 2.0) + SIMPLIFY_TOL_M + 1e-3
     return covering(Polygon(task.field_m)).buffer(reach_m, join_style="mitre").difference(grown)
 
@@ -283,12 +285,15 @@ def _route(cells: list[list[FloatArray]], router: Router, lead: FloatArray | Non
     return lanes, _join(lanes, router, prefix_m)  # start_near only picks the start
 
 
-def _lanes_by_cell(task: SurveyTask, target: BaseGeometry, frame: TrackFrame, width: float,
-                   depth: float, centre_area: BaseGeometry,
+def _lanes_by_cell(target: BaseGeometry, frame: TrackFrame, width: float, depth: float,
+                   areas: tuple[BaseGeometry, BaseGeometry],
                    cells_track: list[Cell] | None) -> list[list[FloatArray]]:
     """ENU lanes per cell: each swept to its strip's ends (`cell_lanes`, no reach limit),
-    then cut to the ground F's centre may use."""
-    return [[_pull_inside(frame.to_enu_pts(lane), centre_area) for lane in lanes]
+    cut to its longest piece clear of the large keep-outs (``areas[0]``), then to its pieces
+    clear of the small ones too (``areas[1]``: a detour between them)."""
+    clear_of_large, clear = areas
+    return [[_pieces_inside(_pull_inside(frame.to_enu_pts(lane), clear_of_large), clear)
+             for lane in lanes]
             for lanes in _track_lanes(target, frame, width, depth, reach_m=math.inf,
                                       cells=cells_track)
             if lanes]
@@ -310,8 +315,12 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
     depth = task.footprint_width_m / 2.0
     centre_area = _lane_area(task, width, depth).buffer(1e-6)
     shapely.prepare(centre_area)
-    ground = covering(target)  # lanes over a detailed outline's simplification (`detail`)
-    cells = _lanes_by_cell(task, ground, frame, width, depth, centre_area, cells_track)
+    # lanes over a detailed outline's simplification (`detail`), small keep-outs filled in:
+    # lanes cross them with a detour (`keep_outs`)
+    ground, small = fill_small_holes(covering(target), width)
+    clear_of_large = centre_area.union(small) if not small.is_empty else centre_area
+    cells = _lanes_by_cell(ground, frame, width, depth, (clear_of_large, centre_area),
+                           cells_track)
     lead = prefix_m if prefix_m is not None else start_near_m
     lanes, path2 = _route(cells, router, lead, prefix_m)
     gap = uncovered(target, path2, frame, width, depth)
@@ -320,7 +329,8 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
             break
         # patch what the path misses; a new order's transits may then miss what the old
         # ones swept, so at last patch all the lanes alone miss (the path holds them all)
-        basis = gap if attempt < 2 else lanes_uncovered(target, lanes, frame, width, depth)
+        basis = gap if attempt < 2 else lanes_uncovered(
+            target, [p for lane in lanes for p in lane.reshape(-1, 2, 2)], frame, width, depth)
         patches = patch_lanes(basis, frame, width, depth, centre_area)
         if not patches:
             break
@@ -334,16 +344,18 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
     path_m = np.column_stack([path2, np.full(len(path2), task.altitude_m)])
     region0 = PlanarRegion(_rectangle(path_m[0], frame, width, depth, task.altitude_m))
     motion = WaypointPath(region0, path_m, task.speed_m_s, task.max_accel_m_s2, start_s=start_s)
+    pieces = [p for lane in lanes for p in lane.reshape(-1, 2, 2)]
     return SurveyPlan(
-        lanes=tuple(lanes),
+        lanes=tuple(pieces),
         path_m=path_m,
         region0=region0,
         motion=ClippedPath(motion, inside(allowed_region(task)), task.altitude_m,
-                           keep_out=_keep_out(task).buffer(KEEP_OUT_MARGIN_M, quad_segs=4)),
+                           keep_out=grown_keep_out(task, KEEP_OUT_MARGIN_M)),
         path_motion=motion,
         lane_count=len(lanes),
         turn_count=max(len(lanes) - 1, 0),
-        swath_length_m=float(sum(np.linalg.norm(lane[1] - lane[0]) for lane in lanes)),
+        swath_length_m=float(sum(np.linalg.norm(p[1] - p[0]) for p in pieces)),
+        detour_count=len(pieces) - len(lanes),
         path_length_m=_polyline_length(path2),
         duration_s=motion.end_s - start_s,
         swath_width_m=width,
@@ -354,7 +366,7 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
         task=task,
         target=target,
         uncovered_m2=float(gap.area),
-        boundary_vertices=(vertex_count(target), vertex_count(ground)),
+        boundary_vertices=(vertex_count(target), vertex_count(covering(target))),
     )
 
 
@@ -437,7 +449,7 @@ def _auto_plan(task: SurveyTask, n_vehicles: int, target: BaseGeometry, router: 
     depth = task.footprint_width_m / 2.0
     cells: dict[float, list[Cell]] = {}  # heading -> decompose, shared with _build
     bounds: dict[float, float] = {}
-    ground = covering(target)  # as `_build` lays the lanes
+    ground, _ = fill_small_holes(covering(target), width)  # as `_build` lays the lanes
     for h in candidate_headings_deg(ground):
         tally = tally_lanes(TrackFrame(h).to_track(ground), width, depth)
         if tally.sure:
