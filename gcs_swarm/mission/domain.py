@@ -37,6 +37,9 @@ class Origin:
     lat_deg: float
     lon_deg: float
     alt_m: float
+    #: where it came from: "mission" (the file's ``origin``) or "field" (no origin given:
+    #: the survey field's first vertex, on the ground)
+    source: Literal["mission", "field"] = "mission"
 
 
 @dataclass(frozen=True)

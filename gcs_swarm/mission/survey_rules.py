@@ -262,7 +262,8 @@ def _settle_origin(
     if frame == "geodetic":
         # The default origin: the field's first vertex, on the ground.
         lat, lon = field_ring.points[0]
-        return Origin(lat, lon, doc.ground_alt if doc.ground_alt is not None else 0.0)
+        return Origin(lat, lon, doc.ground_alt if doc.ground_alt is not None else 0.0,
+                      source="field")
     imported = next((r for r in rings if r.geodetic), None)
     if imported is not None:
         raise where.error(imported.key_path,

@@ -20,8 +20,10 @@ from shapely.geometry import Polygon
 
 from gcs_swarm.errors import EXIT_BAD_INPUT, EXIT_COMPLETED, MissionError
 from gcs_swarm.mission.domain import Mission, Origin, SurveyTask
+from gcs_swarm.survey.antimeridian import line_geometry, polygon_geometry
 from gcs_swarm.survey.detail import SIMPLIFY_TOL_M
 from gcs_swarm.survey.energy import estimate_energy
+from gcs_swarm.survey.keep_outs import flown_over
 from gcs_swarm.survey.mission_plan import plan_for_mission
 from gcs_swarm.survey.planner import SurveyPlan
 
@@ -47,28 +49,35 @@ def _feature(role: str, geometry: dict[str, Any], **props: Any) -> dict[str, Any
     return {"type": "Feature", "properties": {"role": role, **props}, "geometry": geometry}
 
 
+def _origin_source(origin: Origin | None) -> str:
+    """Where the GeoJSON's origin came from, in words."""
+    if origin is None:
+        return "PX4 SITL default home (local-frame mission without an origin)"
+    if origin.source == "field":
+        return "the field's first vertex (no origin in the mission)"
+    return "mission"
+
+
 def plan_geojson(mission: Mission, plan: SurveyPlan) -> dict[str, Any]:
     """The plan as a WGS-84 GeoJSON FeatureCollection (a dict ready for `json.dump`)."""
     task = plan.task
     origin = mission.origin or SITL_ORIGIN
-    features = [_feature("field", {"type": "Polygon",
-                                   "coordinates": [_ring(origin, task.field_m)]})]
+    features = [_feature("field", polygon_geometry(_ring(origin, task.field_m)))]
     for k, zone in enumerate(task.exclusions_m):
-        features.append(_feature("exclusion", {"type": "Polygon",
-                                               "coordinates": [_ring(origin, zone)]}, index=k))
+        features.append(_feature("exclusion", polygon_geometry(_ring(origin, zone)), index=k))
     for k, obs in enumerate(task.obstacles):
         outline = np.asarray(obs.outline_m)
         geom: dict[str, Any] = (
             {"type": "Point", "coordinates": _lonlat(origin, outline[:1])[0]}
             if len(outline) < 3
-            else {"type": "Polygon", "coordinates": [_ring(origin, outline)]}
+            else polygon_geometry(_ring(origin, outline))
         )
         features.append(_feature("obstacle", geom, index=k, height_m=obs.height_m,
-                                 inflate_m=obs.inflate_m))
+                                 inflate_m=obs.inflate_m,
+                                 flown_over=flown_over(obs, task.altitude_m)))
     features.append(_feature(
         "path",
-        {"type": "LineString", "coordinates": _lonlat(origin, plan.path_m[:, :2],
-                                                      up_m=task.altitude_m)},
+        line_geometry(_lonlat(origin, plan.path_m[:, :2], up_m=task.altitude_m)),
         lanes=plan.lane_count, length_m=round(plan.path_length_m, 3),
         altitude_agl_m=task.altitude_m))
     props: dict[str, Any] = {
@@ -76,8 +85,7 @@ def plan_geojson(mission: Mission, plan: SurveyPlan) -> dict[str, Any]:
         "footprint_width_m": task.footprint_width_m,
         "altitude_m": task.altitude_m,
         "origin": {"lat": origin.lat_deg, "lon": origin.lon_deg, "alt": origin.alt_m},
-        "origin_source": "mission" if mission.origin is not None
-        else "PX4 SITL default home (local-frame mission without an origin)",
+        "origin_source": _origin_source(mission.origin),
         "swath_width_m": plan.swath_width_m,
         "heading_deg": plan.heading_deg,
         "lane_count": plan.lane_count,

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pymap3d
 import pytest
+import shapely
 from rich.console import Console
 
 from gcs_swarm.errors import MissionError
@@ -20,7 +21,9 @@ from gcs_swarm.mission.domain import (
     SurveyTask,
     VehicleTeam,
 )
-from gcs_swarm.survey.plan_command import SITL_ORIGIN, plan_mission, run_plan
+from gcs_swarm.mission.loader import load_mission
+from gcs_swarm.survey.mission_plan import plan_for_mission
+from gcs_swarm.survey.plan_command import SITL_ORIGIN, plan_geojson, plan_mission, run_plan
 
 FIELD = np.array([[0, 0], [80, 0], [80, 50], [40, 70], [0, 50]], float)
 POND = np.array([[20, 15], [35, 15], [35, 30], [20, 30]], float)
@@ -84,3 +87,66 @@ def test_run_plan_bad_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture
     assert run_plan(str(bad), str(tmp_path / "out"), quiet=True) == 2
     assert "bad.yaml" in capsys.readouterr().err
     assert not (tmp_path / "out" / "plan.png").exists()
+
+
+def _lonlat_parts(geometry: dict) -> list[np.ndarray]:
+    if geometry["type"] == "MultiPolygon":
+        return [np.array(poly[0]) for poly in geometry["coordinates"]]
+    return [np.array(line) for line in geometry["coordinates"]]
+
+
+def test_geojson_is_split_at_the_antimeridian(tmp_path: Path) -> None:
+    # issue 16: a field across longitude 180 (Fiji, Taveuni) was drawn round the globe
+    origin = Origin(-16.8, 179.9995, 10.0)  # the 80 m field ends 0.00025 deg past 180
+    doc = plan_geojson(survey_mission(origin), plan_for_mission(survey_mission(origin)))
+    field = next(f for f in doc["features"] if f["properties"]["role"] == "field")
+    path = next(f for f in doc["features"] if f["properties"]["role"] == "path")
+    assert field["geometry"]["type"] == "MultiPolygon"
+    assert path["geometry"]["type"] == "MultiLineString"
+    for geometry in (field["geometry"], path["geometry"]):
+        parts = _lonlat_parts(geometry)
+        sides = set()
+        for part in parts:  # RFC 7946 3.1.9: each part on one side, no jump over 180
+            lon = part[:, 0]
+            assert np.all(np.abs(lon) <= 180.0)
+            assert np.all(lon >= 179.0) or np.all(lon <= -179.0)
+            sides.add(bool(lon[0] > 0))
+        assert sides == {True, False}
+    # the parts, back in the mission frame, are the field again (m^2; the 1e-9 deg rounding
+    # of the coordinates is ~0.1 mm)
+    area = 0.0
+    for ring in _lonlat_parts(field["geometry"]):
+        e, n, _ = pymap3d.geodetic2enu(ring[:, 1], ring[:, 0], np.full(len(ring), 10.0),
+                                       origin.lat_deg, origin.lon_deg, origin.alt_m)
+        part = shapely.Polygon(np.column_stack([e, n]))
+        assert part.exterior.is_ccw  # RFC 7946 3.1.6
+        area += part.area
+    assert area == pytest.approx(shapely.Polygon(FIELD).area, rel=1e-5)
+
+
+def test_geojson_origin_source_says_where_the_origin_came_from(tmp_path: Path) -> None:
+    mission = tmp_path / "m.yaml"
+    mission.write_text("""\
+name: no-origin
+frame: geodetic
+duration: 300
+vehicles:
+  {count: 1, initial_positions: [[0, -5, 0]], max_speed: 3.5, sensing_range: 2.0,
+   comm_range: 20.0}
+control:
+  {law: repulsive, gains: [2, 2, 2], repulsion: {gains: [1, 1, 1], distance: 0.5}}
+task:
+  survey:
+    field: [[47.3978, 8.5457], [47.3978, 8.5465], [47.39816, 8.5465], [47.39816, 8.5457]]
+    altitude: 5
+    camera: {footprint: 6.0}
+    speed: 1.5
+""")
+    loaded = load_mission(str(mission))
+    assert loaded.origin is not None and loaded.origin.source == "field"
+    doc = plan_geojson(loaded, plan_for_mission(loaded))
+    assert doc["properties"]["origin_source"] == "the field's first vertex (no origin in the " \
+                                                "mission)"
+    given = plan_geojson(survey_mission(Origin(47.398, 8.546, 490.0)),
+                         plan_for_mission(survey_mission(Origin(47.398, 8.546, 490.0))))
+    assert given["properties"]["origin_source"] == "mission"
