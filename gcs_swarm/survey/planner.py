@@ -52,7 +52,7 @@ from gcs_swarm.survey.cells import (
 )
 from gcs_swarm.survey.clipped import ClippedPath
 from gcs_swarm.survey.detail import SIMPLIFY_TOL_M, covering, inside, vertex_count
-from gcs_swarm.survey.keep_outs import fill_small_holes, grown_keep_out, keep_out
+from gcs_swarm.survey.keep_outs import fill_small_holes, grown_keep_out
 from gcs_swarm.survey.routing import Router
 from gcs_swarm.survey.sweep_check import (
     GAP_FRACTION,
@@ -120,7 +120,8 @@ def swath_width_m(task: SurveyTask, n_vehicles: int) -> float:
 
 
 def transit_region(task: SurveyTask) -> BaseGeometry:
-    """Where F's centre may travel between lanes: the field minus keep-out zones (ENU)."""
+    """Where F's centre may travel between lanes and round a small keep-out: the field minus
+    keep-out zones grown by the margins (ENU)."""
     # F's centre keeps clear of the ground F is clipped off (allowed_region), so the clip
     # is a straight cut that leaves F convex (see ClippedPath)
     grown = grown_keep_out(task, KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M)
@@ -136,10 +137,10 @@ def allowed_region(task: SurveyTask) -> BaseGeometry:
 
 def target_region(task: SurveyTask) -> BaseGeometry:
     """The ground to cover: field minus headland, exclusions and inflated obstacles (ENU);
-    keep-outs grown round (the least ground left out; F's centre keeps out of their mitred
-    growth, which holds it, and F's rectangle reaches the difference)."""
+    keep-outs grown by the margins as F's centre keeps out of them (mitred, bevelled at
+    1.5 x: at most 0.25 m more than a round growth at a corner)."""
     inner = Polygon(task.field_m).buffer(-task.headland_m, join_style="mitre")
-    grown = keep_out(task).buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, quad_segs=4)
+    grown = grown_keep_out(task, KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M)
     return region_of(inner.difference(grown))
 
 
@@ -263,7 +264,7 @@ def _polyline_length(pts: FloatArray) -> float:
 def _lane_area(task: SurveyTask, width_m: float, depth_m: float) -> BaseGeometry:
     """Where F's centre may be on a lane (ENU): the field grown by half F's diagonal (a lane
     swept to the end of its strip stays that close to the field, see `cell_lanes`), minus
-    keep-outs grown as in `transit_region`. F itself is clipped to the field (`ClippedPath`)."""
+    keep-outs grown by the margins (mitred). F itself is clipped to the field (`ClippedPath`)."""
     grown = grown_keep_out(task, KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M)
     reach_m = math.hypot(width_m / 2.0, depth_m / 2.0) + SIMPLIFY_TOL_M + 1e-3
     return covering(Polygon(task.field_m)).buffer(reach_m, join_style="mitre").difference(grown)
@@ -318,7 +319,9 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
     # lanes over a detailed outline's simplification (`detail`), small keep-outs filled in:
     # lanes cross them with a detour (`keep_outs`)
     ground, small = fill_small_holes(covering(target), width)
-    clear_of_large = centre_area.union(small) if not small.is_empty else centre_area
+    # (the centre keeps out of a mitred growth of the same keep-outs: grown alike)
+    clear_of_large = centre_area if small.is_empty else centre_area.union(
+        small.buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, join_style="mitre"))
     cells = _lanes_by_cell(ground, frame, width, depth, (clear_of_large, centre_area),
                            cells_track)
     lead = prefix_m if prefix_m is not None else start_near_m

@@ -58,13 +58,13 @@ def swept(plan: SurveyPlan) -> shapely.Geometry:
 
 
 def ground_of(task: SurveyTask) -> shapely.Geometry:
-    """The field minus the exclusions, which the planner keeps 0.5 m clear of (its stated
-    keep-out margin plus F's centre clearance)."""
+    """The field minus the exclusions, which the planner states it keeps 0.5 m clear of (its
+    keep-out margin plus F's centre clearance), corners mitred and bevelled at 0.75 m."""
     ground = Polygon(task.field_m)
     if task.exclusions_m:
         zones = shapely.union_all([Polygon(z) for z in task.exclusions_m])
         ground = ground.difference(zones.buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M,
-                                                quad_segs=4))
+                                                join_style="mitre", mitre_limit=1.5))
     return ground
 
 
