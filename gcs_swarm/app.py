@@ -113,5 +113,11 @@ def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
         f"{summary['max_speed_mps']:.2f} m/s, final CVT error {summary['final_cvt_error_m']:.4f} m",
         highlight=False,
     )
+    if summary["separation_below_d_c"]:
+        d_c = mission.control.repulsion_distance_m
+        Console(stderr=True).print(
+            f"[yellow]warning:[/yellow] the closest two vehicles came "
+            f"{summary['min_separation_m']:.3f} m apart, below d_c = {d_c:g} m "
+            "(summary.json: separation_below_d_c)", highlight=False)
     console.print(f"wrote {len(files)} files to {out_dir}", highlight=False)
     return EXIT_COMPLETED if result.completed else EXIT_NOT_COMPLETED

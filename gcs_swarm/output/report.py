@@ -43,6 +43,9 @@ def summarise(
         "duration_s": float(track.t_s[-1]),
         "coverage_fraction": coverage_fraction(mission, motion, track),
         "min_separation_m": min_separation_m(track),
+        # issue 16: a separation below d_c (eq. 37's repulsion distance) is flagged
+        "separation_below_d_c": bool(min_separation_m(track)
+                                     < mission.control.repulsion_distance_m),
         "max_speed_mps": max_speed_m_s(track),
         "vehicles_lost": lost,
         "final_cvt_error_m": cvt_error_m(track.pos_m[-1][alive_end], final_centroid_m[alive_end]),

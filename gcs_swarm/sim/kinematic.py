@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gcs_swarm.coverage.control import control_input
+from gcs_swarm.coverage.control import clamp_speed, control_input
 from gcs_swarm.coverage.cost import locational_cost
 from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.geometry.region import PlanarRegion
@@ -180,9 +180,11 @@ def simulate(
         while pending_snaps and start_k is not None and pending_snaps[0] <= task_t + 1e-9:
             pending_snaps.pop(0)
             snapshots.append(Snapshot(t, region, live, part))
-        u = control_input(
+        # u_max of eq. 11 (vehicles.max_speed), clamped as the last stage of fly's safety
+        # layer clamps it: the laws alone (linear, repulsive) can ask for more
+        u = clamp_speed(control_input(
             mission.control, part.centroid_world_m, pos[live], mission.vehicles.comm_range_m
-        )
+        ), mission.vehicles.max_speed_m_s)
         vel[live] = u
         if start_k is None:
             err = np.linalg.norm(part.centroid_world_m - pos[live], axis=1)
