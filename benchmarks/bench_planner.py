@@ -35,14 +35,14 @@ TIMEOUT_S = 300.0
 MISSION = """\
 name: bench-{n}-{ha}ha
 frame: local
-duration: 100000
+duration: 86400
 vehicles:
   count: 3
   initial_positions: [[{x0}, {y0}, 0], [{x1}, {y0}, 0], [{x2}, {y0}, 0]]
   max_speed: 12.0
   sensing_range: 5.0
   comm_range: 200.0
-  endurance: 100000
+  endurance: 86400
 control:
   law: repulsive
   gains: [8.0, 8.0, 8.0]
