@@ -231,6 +231,12 @@ class FlyView:
             f"{num('coverage_fraction', '.3f')}, min separation {num('min_separation_m', '.2f')}"
             f" m, max speed {num('max_speed_mps', '.2f')} m/s, lost "
             f"{summary.get('vehicles_lost')}; outputs in {out}", highlight=False)
+        if summary.get("separation_below_d_c"):
+            d_c = self.session.mission.control.repulsion_distance_m
+            self.console.print(
+                f"[yellow]warning:[/yellow] the closest two vehicles came "
+                f"{num('min_separation_m', '.3f')} m apart, below d_c = {d_c:g} m "
+                "(summary.json: separation_below_d_c)", highlight=False, soft_wrap=True)
 
 
 def _fitting_columns(rows: list[dict[str, str]], width: int) -> dict[str, int]:

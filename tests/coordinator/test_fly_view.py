@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+from pathlib import Path
 
 import pyte
 import pytest
@@ -148,3 +149,21 @@ def test_the_keys_prompt_is_the_last_line_and_the_view_still_fits(flown) -> None
     view.keys.feed("L")
     assert _lines(view, 80, 24)[-1].rstrip() == (
         "land every vehicle (ends the mission)? y to confirm, any other key cancels")
+
+
+def test_the_closing_lines_flag_a_separation_below_d_c(flown) -> None:
+    session, now = flown
+    out = io.StringIO()
+    view = FlyView(session, lambda: now, Console(file=out, width=80), live=False)
+    summary = {"mission": "m", "completed": True, "duration_s": 20.0, "coverage_fraction": 1.0,
+               "min_separation_m": 0.31, "max_speed_mps": 2.0, "vehicles_lost": [],
+               "separation_below_d_c": True}
+    view.final(summary, Path("out"))
+    d_c = session.mission.control.repulsion_distance_m
+    assert out.getvalue().splitlines()[-1] == (
+        f"warning: the closest two vehicles came 0.310 m apart, below d_c = {d_c:g} m "
+        "(summary.json: separation_below_d_c)")
+    out.seek(0)
+    out.truncate(0)
+    view.final({**summary, "min_separation_m": 0.9, "separation_below_d_c": False}, Path("out"))
+    assert "warning" not in out.getvalue()
