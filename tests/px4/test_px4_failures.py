@@ -141,9 +141,17 @@ def test_coordinator_killed_px4_leaves_offboard_and_holds(px4_sitl, netns) -> No
         assert any(r["custom_mode"] == PX4_MODE_OFFBOARD for r in beats if r["t"] < kill_wall)
         left = next(r for r in beats if r["t"] > kill_wall
                     and r["custom_mode"] != PX4_MODE_OFFBOARD)
-        # the bound; PX4: COM_OF_LOSS_T = 1 s, its log shows the switch 1.1 s after the
-        # last setpoint, heartbeats at 10 Hz show it within 0.1 s of that
-        assert left["t"] - kill_wall <= 2.0, (sid, left["t"] - kill_wall)
+        # the bound: out of OFFBOARD within 2 s (PX4: COM_OF_LOSS_T = 1 s, its log
+        # shows the switch 1.1 s after the last setpoint). The heartbeats only bracket the
+        # switch: it came after the last one still in OFFBOARD and by the first one out of
+        # it, and PX4 may keep its HEARTBEAT at 1 Hz whatever rate was asked for. So the last
+        # OFFBOARD heartbeat must come before the bound, and the first one out within one
+        # heartbeat interval (as measured on this vehicle's own heartbeats) after it.
+        still = [r["t"] for r in beats if kill_wall < r["t"] < left["t"]]
+        last_in_s = (max(still) if still else kill_wall) - kill_wall
+        period_s = float(np.median(np.diff([r["t"] for r in beats])))
+        assert last_in_s < 2.0, (sid, last_in_s)
+        assert left["t"] - kill_wall <= 2.0 + period_s, (sid, left["t"] - kill_wall, period_s)
         # fly's preflight wrote COM_OBL_RC_ACT = 5 (Hold): PX4 brakes and holds altitude
         assert left["custom_mode"] == PX4_MODE_HOLD
         pos = [r for r in seen if r["sys"] == sid and r["type"] == "LOCAL_POSITION_NED"]
