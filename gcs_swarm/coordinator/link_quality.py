@@ -29,19 +29,19 @@ class StreamCounts:
 
 
 class LinkQuality:
-    """``note(sys_id, comp_id, seq)`` for every packet heard; ``of(sys_id)`` sums the
-    vehicle's components."""
+    """``note(sys_id, comp_id, seq)`` for every packet heard; ``of(sys_id)``: the vehicle's
+    counts, its components summed (kept as they come: the live view asks every refresh)."""
 
     def __init__(self) -> None:
-        self._next: dict[tuple[int, int], int] = {}
-        self._counts: dict[tuple[int, int], StreamCounts] = {}
+        self._next: dict[tuple[int, int], int] = {}  # next sequence number per sender
+        self._counts: dict[int, StreamCounts] = {}  # per vehicle
 
     def note(self, sys_id: int, comp_id: int, seq: int) -> None:
-        key = (sys_id, comp_id)
-        counts = self._counts.get(key)
+        counts = self._counts.get(sys_id)
         if counts is None:
-            counts = self._counts[key] = StreamCounts()
+            counts = self._counts[sys_id] = StreamCounts()
         counts.received += 1
+        key = (sys_id, comp_id)
         expected = self._next.get(key)
         if expected is not None:
             gap = (seq - expected) & 0xFF
@@ -53,17 +53,10 @@ class LinkQuality:
 
     def of(self, sys_id: int) -> StreamCounts:
         """The vehicle's counts over all its components (zeros if never heard)."""
-        total = StreamCounts()
-        for (sid, _), c in self._counts.items():
-            if sid == sys_id:
-                total.received += c.received
-                total.lost += c.lost
-                total.late += c.late
-        return total
+        return self._counts.get(sys_id) or StreamCounts()
 
     def summary(self) -> dict[str, dict[str, float]]:
         """{system id: {received, lost, late, loss_fraction}} for `summary.json`."""
-        ids = sorted({sid for sid, _ in self._counts})
         return {str(sid): {"received": c.received, "lost": c.lost, "late": c.late,
                            "loss_fraction": round(c.loss_fraction, 6)}
-                for sid in ids for c in [self.of(sid)]}
+                for sid, c in sorted(self._counts.items())}
