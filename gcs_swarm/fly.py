@@ -371,12 +371,10 @@ def write_fly_outputs(out: Path, session: CoordinatorSession, *,
     from gcs_swarm.output.report import summarise, write_outputs  # matplotlib: load on use
 
     motion = session.loop.motion
+    released = tuple(sorted(sid for sid, p in ph.plans.items() if p.released))
+    more["vehicles_released"] = list(released)
     summary = summarise(mission, motion, track, final_centroids(session, track.system_ids),
-                        completed=completed, extra=more)
-    # out of the task at the end on purpose: landed or sent home by the operator, not lost
-    released = sorted(sid for sid, p in ph.plans.items() if p.released)
-    summary["vehicles_released"] = released
-    summary["vehicles_lost"] = [sid for sid in summary["vehicles_lost"] if sid not in released]
+                        completed=completed, released=released, extra=more)
     if plots:
         write_outputs(out, mission, motion, track, summary, tlog_path=out / "flight.tlog")
     else:

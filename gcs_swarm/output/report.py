@@ -30,12 +30,14 @@ def summarise(
     final_centroid_m: np.ndarray,
     *,
     completed: bool,
+    released: tuple[int, ...] = (),
     extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """DESIGN.md's summary.json fields (plus `extra`)."""
+    """DESIGN.md's summary.json fields (plus `extra`). ``released``: system ids out of the
+    task at the end on purpose (landed or sent home by the operator): not lost."""
     alive_end = track.alive[-1]
     ids = track.system_ids
-    lost = [ids[i] for i in np.flatnonzero(~alive_end)]
+    lost = [ids[i] for i in np.flatnonzero(~alive_end) if ids[i] not in released]
     summary: dict[str, Any] = {
         "mission": mission.name,
         "vehicles": mission.vehicles.count,
