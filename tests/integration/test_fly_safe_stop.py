@@ -282,12 +282,39 @@ def _sim_pid(run: FlyRun) -> int:
     return int(m.group(1))
 
 
+# Python's multiprocessing resource tracker (started with the re-plan worker) outlives fly by
+# design: it exits when it reads end-of-file on the pipe fly held open, i.e. just after fly's
+# exit (seen up to some tenths of a second on a loaded CI machine). It is given this long to go;
+# anything else still in fly's process group once fly has exited is left behind.
+RESOURCE_TRACKER_EXIT_S = 10.0
+
+
+def _is_resource_tracker(pid: int) -> bool:
+    try:
+        return b"multiprocessing.resource_tracker" in Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return False
+
+
+def _group_left_behind(pgid: int) -> list[int]:
+    left = [p for p in group_members(pgid) if not _is_resource_tracker(p)]
+
+    def trackers() -> list[int]:
+        return [p for p in group_members(pgid) if _is_resource_tracker(p)]
+
+    try:
+        wait_until(lambda: not trackers(), RESOURCE_TRACKER_EXIT_S, "the resource tracker")
+    except AssertionError:
+        left += trackers()
+    return left
+
+
 def _finish(run: FlyRun, timeout_s: float) -> FlyRun:
     run.wait(timeout_s)
     run.notes["left_behind"] = {
         "simulator": [p for p in [run.sim_pid] if p is not None and _alive(p)],
         "by_command_line": processes_with(str(run.out)),
-        "process_group": group_members(run.proc.pid),
+        "process_group": _group_left_behind(run.proc.pid),
     }
     return run
 
