@@ -22,6 +22,7 @@ import yaml
 from gcs_swarm.mavlink import SigningKey, SigningKeyError
 from sim_bridge.endpoint import PortPlan
 from sim_bridge.failures import FailureEvent, FailureSpecError, parse_fail
+from sim_bridge.link_model import LINK_SPEC_HELP, LinkSpecError, parse_link
 from sim_bridge.world import PX4_DEFAULT_ORIGIN, SimBridge, SimConfig, grid_spawn
 
 
@@ -142,6 +143,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="failure at sim time, e.g. 3:kill@21s, 2:link-loss=30%%@10s, 2:link-delay=0.2s@10s, "
         "2:link-cut@10s, 4:battery=10%%@30s (repeatable)",
     )
+    p.add_argument(
+        "--link",
+        action="append",
+        default=[],
+        metavar="SPEC",
+        help="link faults in simulation time, seeded by --seed (repeatable; a rule for one "
+        f"system id wins over one for all): {LINK_SPEC_HELP.replace('%', '%%')}",
+    )
     p.add_argument("--host", default="127.0.0.1", help="address to bind and stream to")
     p.add_argument("--api-port-base", type=int, default=14580, help="vehicle i binds this + i")
     p.add_argument(
@@ -162,7 +171,8 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     try:
         key = SigningKey.from_hex(args.signing_key) if args.signing_key else None
         failures: tuple[FailureEvent, ...] = tuple(parse_fail(spec) for spec in args.fail)
-    except (SigningKeyError, FailureSpecError) as exc:
+        links = tuple(rule for spec in args.link for rule in parse_link(spec))
+    except (SigningKeyError, FailureSpecError, LinkSpecError) as exc:
         raise UsageError(str(exc)) from None
     for port in (args.api_port_base, args.remote_port_base, args.mirror_port_base,
                  args.mirror_remote_port):
@@ -181,6 +191,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
             signing_key=key,
             seed=args.seed,
             failures=failures,
+            links=links,
             ports=PortPlan(
                 host=args.host,
                 api_port_base=args.api_port_base,

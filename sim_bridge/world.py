@@ -33,6 +33,7 @@ from sim_bridge.clock import SimClock
 from sim_bridge.endpoint import PortPlan, VehicleEndpoint
 from sim_bridge.failures import FailureEvent
 from sim_bridge.flight.types import ControlTarget, FleetState, FloatArray
+from sim_bridge.link_model import LinkChannel, LinkPlan, LinkRule
 from sim_bridge.lockstep import SIM_LOCKSTEP_GRANT, STATUS_REPEAT_WALL_S, LockstepGrants
 
 log = logging.getLogger("sim_bridge")
@@ -107,6 +108,8 @@ class SimConfig:
     lockstep: bool = False
     #: vehicle instance i has MAVLink system id sysid_base + i (PX4's start.sh SYSID_BASE)
     sysid_base: int = 1
+    #: link faults (`sim_bridge.link_model`), seeded by ``seed``
+    links: tuple[LinkRule, ...] = ()
 
     def __post_init__(self) -> None:
         if math.isinf(self.speed) and not self.lockstep:
@@ -121,6 +124,10 @@ class SimConfig:
         for event in self.failures:
             if not self.sysid_base <= event.sys_id <= last:
                 raise ValueError(f"--fail for system id {event.sys_id}, but vehicles are "
+                                 f"{self.sysid_base}..{last}")
+        for sid in LinkPlan(self.links).sys_ids():
+            if not self.sysid_base <= sid <= last:
+                raise ValueError(f"--link for system id {sid}, but vehicles are "
                                  f"{self.sysid_base}..{last}")
 
     def sys_id(self, instance: int) -> int:
@@ -165,6 +172,7 @@ class World:
         failures: Sequence[FailureEvent] = (),
         physics_rate_hz: float = 250.0,
         autopilot_every: int = 2,
+        links: LinkPlan | None = None,
     ) -> None:
         n = len(autopilots)
         if len(packers) != n:
@@ -193,6 +201,14 @@ class World:
         self._tx_delayed: list[tuple[float, int, int, bytes]] = []
         self._rx_delayed: list[tuple[float, int, int, MAVLinkMessage]] = []
         self._tiebreak = 0
+        # the configured link faults (`link_model`), per vehicle: None where the link is clean
+        plan = links or LinkPlan()
+        self.links_up = [plan.channel(sid, "up") for sid in self.sys_ids]
+        self.links_down = [plan.channel(sid, "down") for sid in self.sys_ids]
+        self._up: list[LinkChannel | None] = [c if c.faults.active else None
+                                              for c in self.links_up]
+        self._down: list[LinkChannel | None] = [c if c.faults.active else None
+                                                for c in self.links_down]
 
     @property
     def state(self) -> FleetState:
@@ -258,11 +274,22 @@ class World:
             stats.rx_dropped += 1
             return
         delay_s = ap.link_delay_s
-        if delay_s > 0.0:
-            self._tiebreak += 1
-            heapq.heappush(self._rx_delayed, (now_s + delay_s, self._tiebreak, i, msg))
+        channel = self._up[i]
+        if channel is not None:
+            arrivals = channel.transmit(now_s)
+            if not arrivals:
+                stats.rx_dropped += 1
+            for at_s in arrivals:
+                self._arrive_at(i, msg, at_s + delay_s, now_s)
             return
-        self._deliver(i, msg, now_s)
+        self._arrive_at(i, msg, now_s + delay_s, now_s)
+
+    def _arrive_at(self, i: int, msg: MAVLinkMessage, at_s: float, now_s: float) -> None:
+        if at_s > now_s:
+            self._tiebreak += 1
+            heapq.heappush(self._rx_delayed, (at_s, self._tiebreak, i, msg))
+        else:
+            self._deliver(i, msg, now_s)
 
     def _deliver(self, i: int, msg: MAVLinkMessage, now_s: float) -> None:
         target = getattr(msg, "target_system", 0)
@@ -284,17 +311,28 @@ class World:
         loss = ap.link_loss_fraction
         delay_s = ap.link_delay_s
         packer = self.packers[i]
+        channel = self._down[i]
         for msg in msgs:
             raw = packer.pack(msg)  # packed even if lost: receivers see the sequence gap
             if loss > 0.0 and self._rng.random() < loss:
                 stats.tx_dropped += 1
                 continue
-            if delay_s > 0.0:
-                self._tiebreak += 1
-                heapq.heappush(self._tx_delayed, (now_s + delay_s, self._tiebreak, i, raw))
+            if channel is None:
+                self._send_at(i, raw, now_s + delay_s, now_s)
                 continue
-            stats.tx_sent += 1
-            self._send(i, raw)
+            arrivals = channel.transmit(now_s)
+            if not arrivals:
+                stats.tx_dropped += 1
+            for at_s in arrivals:
+                self._send_at(i, raw, at_s + delay_s, now_s)
+
+    def _send_at(self, i: int, raw: bytes, at_s: float, now_s: float) -> None:
+        if at_s > now_s:
+            self._tiebreak += 1
+            heapq.heappush(self._tx_delayed, (at_s, self._tiebreak, i, raw))
+            return
+        self.link_stats[i].tx_sent += 1
+        self._send(i, raw)
 
     def _release_tx(self, now_s: float) -> None:
         queue = self._tx_delayed
@@ -369,6 +407,7 @@ def build_world(config: SimConfig, send: Callable[[int, bytes], None], clock: Si
         failures=config.failures,
         physics_rate_hz=config.physics_rate_hz,
         autopilot_every=config.autopilot_every,
+        links=LinkPlan(config.links, seed=config.seed),
     )
 
 

@@ -10,6 +10,7 @@ from gcs_swarm.mavlink import Packer, mavlink2
 from sim_bridge.autopilot.failures import Failure, FailureKind
 from sim_bridge.clock import SimClock
 from sim_bridge.flight.types import ControlTarget, FleetState, FloatArray
+from sim_bridge.link_model import LinkPlan
 from sim_bridge.world import SimConfig, World
 
 _MAV = mavlink2.MAVLink(None)
@@ -92,4 +93,5 @@ def fake_world(config: SimConfig, send: Any, clock: SimClock) -> World:
         failures=config.failures,
         physics_rate_hz=config.physics_rate_hz,
         autopilot_every=config.autopilot_every,
+        links=LinkPlan(config.links, seed=config.seed),
     )
