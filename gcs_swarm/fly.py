@@ -438,7 +438,8 @@ def plan_fly(args: argparse.Namespace, mission: Mission) -> FlyPlan:
         ports = SimPorts(*getattr(args, "sim_ports", None) or (14580, 14540))
         sim = SimSpec(np.asarray(mission.vehicles.initial_positions_m, dtype=float), origin,
                       speed=speed, ports=ports, seed=mission.seed,
-                      signing_key_hex=getattr(args, "signing_key", None), lockstep=lockstep)
+                      signing_key_hex=getattr(args, "signing_key", None), lockstep=lockstep,
+                      links=mission.links)
         urls = ports.listen_urls(mission.vehicles.count)
     if math.isinf(speed) and not lockstep:
         raise ValueError("--speed max needs a lockstep simulator (the built-in one, or "

@@ -212,6 +212,25 @@ class FailureEvent:
 
 
 @dataclass(frozen=True)
+class LinkFaultRule:
+    """Faults the built-in simulator puts on the link of vehicle ``sys_id`` (None: every
+    vehicle), direction ``up`` (to the vehicle), ``down`` or ``both``: Bernoulli ``loss`` or
+    bursty loss ``gemodel`` = (p, r, loss_bad, loss_good) as netem's, ``duplicate`` and
+    ``reorder`` shares, ``delay_s`` +- ``jitter_s``, and ``blackholes_s`` windows (mission s)
+    in which every packet is lost."""
+
+    sys_id: int | None = None
+    direction: Literal["up", "down", "both"] = "both"
+    loss: float = 0.0
+    gemodel: tuple[float, float, float, float] | None = None
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    delay_s: float = 0.0
+    jitter_s: float = 0.0
+    blackholes_s: tuple[tuple[float, float], ...] = ()
+
+
+@dataclass(frozen=True)
 class Mission:
     """A validated mission, ready for `check`, `simulate` and `fly`."""
 
@@ -226,4 +245,6 @@ class Mission:
     origin: Origin | None = None
     end_action: EndAction = "land"
     failures: tuple[FailureEvent, ...] = ()
+    #: the built-in simulator's link faults (the mission's ``world: links:``)
+    links: tuple[LinkFaultRule, ...] = ()
     connections: tuple[str, ...] = ()  # MAVLink URLs for `fly`; empty = built-in simulator

@@ -21,6 +21,7 @@ from gcs_swarm.mission.domain import (
     ExtrudedPolygon,
     FailureEvent,
     FloatArray,
+    LinkFaultRule,
     Mission,
     Origin,
     PathTask,
@@ -80,6 +81,7 @@ def build_mission(
     else:
         task = _build_task(doc.task, team, control, where)
     failures = _build_failures(doc, team, where)
+    links = _build_links(doc, team, where)
     connections = _check_connections(doc.connections, where)
     if warnings is not None:
         warnings.extend(where.warnings)
@@ -95,6 +97,7 @@ def build_mission(
         origin=origin,
         end_action=doc.end_action,
         failures=failures,
+        links=links,
         connections=connections,
     )
 
@@ -368,6 +371,44 @@ def _build_failures(doc: MissionDoc, team: VehicleTeam, where: _Where) -> tuple[
         first_index[failure.vehicle] = index
         events.append(FailureEvent(vehicle_index=failure.vehicle - 1, at_s=failure.kill_at))
     return tuple(events)
+
+
+def _build_links(doc: MissionDoc, team: VehicleTeam, where: _Where
+                 ) -> tuple[LinkFaultRule, ...]:
+    """``world: links:``: each rule's combination checked as the simulator's link model
+    would (located here, so a bad one never reaches the simulator's command line)."""
+    if doc.world is None:
+        return ()
+    rules = []
+    for index, link in enumerate(doc.world.links):
+        at: KeyPath = ("world", "links", index)
+        if link.vehicle is not None and not 1 <= link.vehicle <= team.count:
+            raise where.error((*at, "vehicle"), f"system id {link.vehicle} is outside the "
+                              f"team's 1..{team.count}")
+        ge = link.gemodel
+        if ge is not None and link.loss:
+            raise where.error((*at, "gemodel"), "give either loss (independent) or gemodel "
+                              "(bursty), not both")
+        if ge is not None and ge.p > 0 and ge.r == 0:
+            raise where.error((*at, "gemodel", "r"), "must be > 0 when p is (else the link "
+                              "never leaves its bad state)")
+        if link.jitter > link.delay:
+            raise where.error((*at, "jitter"), f"{num(link.jitter)} s is more than the delay "
+                              f"{num(link.delay)} s (a packet cannot arrive before it is sent)")
+        if link.reorder and not link.delay:
+            raise where.error((*at, "reorder"), "needs a delay: the reordered packets are "
+                              "those that skip it (as netem's reorder)")
+        for k, (start, end) in enumerate(link.blackholes):
+            if not 0 <= start < end:
+                raise where.error((*at, "blackholes", k), f"[{num(start)}, {num(end)}] is not "
+                                  "a window [start, end] of mission time, s")
+        rules.append(LinkFaultRule(
+            sys_id=link.vehicle, direction=link.direction, loss=link.loss,
+            gemodel=None if ge is None else (ge.p, ge.r, ge.loss_bad, ge.loss_good),
+            duplicate=link.duplicate, reorder=link.reorder, delay_s=link.delay,
+            jitter_s=link.jitter,
+            blackholes_s=tuple((float(a), float(b)) for a, b in link.blackholes)))
+    return tuple(rules)
 
 
 def _check_connections(urls: Sequence[str], where: _Where) -> tuple[str, ...]:

@@ -303,6 +303,41 @@ class FailureDoc(StrictModel):
     kill_at: Annotated[float, Field(le=MAX_DURATION_S)]
 
 
+Fraction = Annotated[float, Field(ge=0, le=1)]
+LinkDelay = Annotated[float, Field(ge=0, le=60)]  # s: far beyond any radio's
+
+
+class GilbertElliottDoc(StrictModel):
+    """Bursty loss as netem's ``gemodel``: per packet, GOOD -> BAD with ``p``, BAD -> GOOD with
+    ``r``; lost with ``loss_bad`` in BAD and ``loss_good`` in GOOD."""
+
+    p: Fraction
+    r: Fraction
+    loss_bad: Fraction = 1.0
+    loss_good: Fraction = 0.0
+
+
+class LinkDoc(StrictModel):
+    """Faults of the built-in simulator's link to one vehicle (or every vehicle), one or
+    both directions (up: to the vehicle; down: from it)."""
+
+    vehicle: int | None = None
+    direction: Literal["up", "down", "both"] = "both"
+    loss: Fraction = 0.0
+    gemodel: GilbertElliottDoc | None = None
+    duplicate: Fraction = 0.0
+    reorder: Fraction = 0.0
+    delay: LinkDelay = 0.0
+    jitter: LinkDelay = 0.0
+    blackholes: list[Vec2] = []  # [start, end] mission s
+
+
+class WorldDoc(StrictModel):
+    """What the built-in simulator's world holds that the coordinator does not read."""
+
+    links: list[LinkDoc] = []
+
+
 class MissionDoc(StrictModel):
     """The whole mission file."""
 
@@ -316,4 +351,5 @@ class MissionDoc(StrictModel):
     task: TaskDoc
     end_action: Literal["land", "rtl", "hold"] = "land"
     failures: list[FailureDoc] = []
+    world: WorldDoc | None = None
     connections: list[str] = []

@@ -26,7 +26,7 @@ from typing import IO
 import numpy as np
 from numpy.typing import ArrayLike
 
-from gcs_swarm.mission.domain import Origin
+from gcs_swarm.mission.domain import LinkFaultRule, Origin
 from gcs_swarm.processes import die_with_parent
 
 #: PX4 SITL's default world origin (Zurich), also sim-bridge's default: lat, lon deg, alt m AMSL
@@ -69,6 +69,7 @@ class SimSpec:
     seed: int = 0
     signing_key_hex: str | None = None
     lockstep: bool = False
+    links: tuple[LinkFaultRule, ...] = ()  # the mission's ``world: links:``
 
     @property
     def count(self) -> int:
@@ -102,7 +103,25 @@ def sim_command(spec: SimSpec, spawn_file: Path) -> list[str]:
         cmd.append("--lockstep")
     if spec.signing_key_hex:
         cmd += ["--signing-key", spec.signing_key_hex]
+    for rule in spec.links:
+        cmd += ["--link", link_spec(rule)]
     return cmd
+
+
+def link_spec(rule: LinkFaultRule) -> str:
+    """``sim-bridge --link``'s text for one rule (exact values: repr of each float). Mission
+    time is the simulator's time: both start when the simulator boots."""
+    items = [f"loss={rule.loss!r}"]
+    if rule.gemodel is not None:
+        items.append("gemodel=" + "/".join(repr(float(v)) for v in rule.gemodel))
+        items = items[1:]  # (either loss or gemodel)
+    items += [f"duplicate={rule.duplicate!r}", f"delay={rule.delay_s!r}",
+              f"jitter={rule.jitter_s!r}"]
+    if rule.reorder:
+        items.append(f"reorder={rule.reorder!r}")
+    items += [f"blackhole={a!r}-{b!r}" for a, b in rule.blackholes_s]
+    head = "" if rule.sys_id is None else f"{rule.sys_id}:"
+    return f"{head}{rule.direction}:" + ",".join(items)
 
 
 class BuiltinSimulator:
