@@ -131,12 +131,12 @@ class CoordinatorCore:
             sys_id = frame.sys_id
             if sys_id == own:
                 continue  # our own packets echoed by a router
-            quality.note(sys_id, frame.comp_id, frame.seq)
+            msg_id = frame.msg_id
+            quality.note(sys_id, frame.comp_id, frame.seq, radio=msg_id != SIM_LOCKSTEP_STATUS)
             paths.heard(sys_id, path, now_s)
             msg = frame.msg
             if msg is None:
                 continue
-            msg_id = frame.msg_id
             if msg_id == HEARTBEAT and frame.comp_id == 1:
                 paths.heard_heartbeat(sys_id, path, frame.seq, now_s)
                 if paths.conflicts:  # two vehicles with one system id: the phases abort

@@ -21,7 +21,7 @@ import numpy as np
 
 from gcs_swarm.mission.domain import EndAction, Origin
 from gcs_swarm.vehicles.autopilots.base import FlightMode, ModeCommand
-from gcs_swarm.vehicles.commands import Command
+from gcs_swarm.vehicles.commands import Command, CommandResult
 from gcs_swarm.vehicles.fleet import Fleet
 from gcs_swarm.vehicles.params import ParamRead
 from gcs_swarm.vehicles.proxy import LANDED_ON_GROUND, VehicleProxy
@@ -42,6 +42,11 @@ LINK_LOST = "heartbeat lost"
 DISARM_CONFIRM_S = 2.5
 
 LogFn = Callable[[float, Level, str], None]
+
+
+def _unanswered(cmd: Command) -> bool:
+    """The command got no ACK after all its retries: lost on the way, or its ACK was."""
+    return cmd.result is CommandResult.TIMEOUT
 
 
 class VehicleState(enum.Enum):
@@ -213,7 +218,12 @@ class VehicleLifecycle:
         cmd = self.arm_cmd
         if not self.active or cmd is None:
             return False
-        if cmd.failed:
+        if _unanswered(cmd) and not self.vehicle.armed:
+            # no ACK after every retry (a lossy link): send it again until the fleet's arm
+            # time is up (`arm_timed_out`); only the vehicle's own refusal drops it
+            self.arm_cmd = self._command(self.vehicle.strategy.arm(True), "arm", now_s)
+            return True
+        if cmd.failed and not _unanswered(cmd):
             self.drop(now_s, f"refused to arm ({cmd.result_name})")
             return False
         return not self.vehicle.armed
@@ -245,6 +255,9 @@ class VehicleLifecycle:
                 self.takeoff_cmd = self._command(spec, "takeoff", now_s)
             return True
         cmd = self.takeoff_cmd
+        if _unanswered(cmd):  # as for arm: again, until the fleet's take-off time is up
+            self.takeoff_cmd = None
+            return self.step_takeoff(now_s, origin)
         if cmd.failed:
             self.drop(now_s, f"take-off refused ({cmd.result_name})", land=True)
             return False
@@ -302,7 +315,9 @@ class VehicleLifecycle:
                 self.drop(now_s, f"would not switch to {v.strategy.setpoint_mode.value}",
                           hold=True)
                 return False
-            self.mode_tries += 1
+            if self.mode_cmd is None or not _unanswered(self.mode_cmd):
+                self.mode_tries += 1  # a refusal, or no mode change shown: counted; lost
+                # commands are not (the fleet's mode-switch time bounds those)
             self._switch_to_setpoint_mode(now_s)
             self.state = VehicleState.OFFBOARD
         return True

@@ -36,11 +36,15 @@ class LinkQuality:
         self._next: dict[tuple[int, int], int] = {}  # next sequence number per sender
         self._counts: dict[int, StreamCounts] = {}  # per vehicle
 
-    def note(self, sys_id: int, comp_id: int, seq: int) -> None:
+    def note(self, sys_id: int, comp_id: int, seq: int, *, radio: bool = True) -> None:
+        """One packet heard. ``radio=False``: a packet that never crossed the vehicle's link
+        (a lockstep simulator's status, sent past its link model): its number is followed
+        (gaps before it are losses) but it is not counted as received."""
         counts = self._counts.get(sys_id)
         if counts is None:
             counts = self._counts[sys_id] = StreamCounts()
-        counts.received += 1
+        if radio:
+            counts.received += 1
         key = (sys_id, comp_id)
         expected = self._next.get(key)
         if expected is not None:

@@ -296,11 +296,18 @@ class VehicleProxy:
         return self.last_heartbeat_s is not None
 
     def link_age_s(self, now_s: float) -> float:
-        """Seconds since the last autopilot heartbeat (inf if never heard)."""
-        return math.inf if self.last_heartbeat_s is None else now_s - self.last_heartbeat_s
+        """Seconds since the autopilot was last heard: its last heartbeat or, once it has
+        sent one, its last position (inf if never). A lossy link may lose three 1 Hz
+        heartbeats in a row while the 30 Hz positions still come: the link is alive."""
+        if self.last_heartbeat_s is None:
+            return math.inf
+        last = self.last_heartbeat_s
+        if self.position_time_s is not None and self.position_time_s > last:
+            last = self.position_time_s
+        return now_s - last
 
     def is_lost(self, now_s: float, timeout_s: float = DEFAULT_LINK_TIMEOUT_S) -> bool:
-        """No heartbeat for ``timeout_s`` (or never): the vehicle is gone for the coordinator."""
+        """Not heard for ``timeout_s`` (`link_age_s`): the vehicle is gone for the coordinator."""
         return self.link_age_s(now_s) > timeout_s
 
     def position_age_s(self, now_s: float) -> float:
