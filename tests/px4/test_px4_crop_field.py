@@ -3,8 +3,11 @@
 footprint is covered (>= 0.99 of the field, from trajectory.csv), the vehicles keep d_c apart
 after take-off and fly no faster than u_max allows.
 
-The three flights run at once, each in a network namespace of its own (PX4 runs on the wall
-clock: 3 x 4 minutes one after the other would be most of CI's PX4 budget). The attitude form's
+The flights run two at a time, each in a network namespace of its own (PX4 runs on the wall
+clock: 3 x 4 minutes one after the other would be most of CI's PX4 budget). Not all three at
+once: nine PX4 instances on a 2-core machine starved one of CPU until its own estimator lost
+its baro and compass data ("Preflight Fail: No valid data from Baro 0", then "Failsafe: blind
+land" in PX4's log), which is the machine failing, not the coordinator. The attitude form's
 instances have system ids 21-23 (PX4 start.sh's SYSID_BASE): the same flight, and every
 output names them.
 """
@@ -13,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -28,22 +30,18 @@ D_C_M = 0.5  # the crop field's collision distance
 #: (the issue's acceptance figure)
 MAX_SPEED_M_S = 3.6
 SYSID_BASE = {"attitude": 21}
-FLIGHT_WALL_S = 900.0  # 206 s of mission on the wall clock, plus start-up, three at once
+FLIGHT_WALL_S = 900.0  # 206 s of mission on the wall clock, plus start-up, two at once
+FLIGHTS_AT_ONCE = 2  # six PX4 instances on 2 cores (see the module docstring)
 
 
-@pytest.fixture(scope="module")
-def flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, tuple[int, Path]]]:
-    """form -> (fly's exit status, output folder), the three flown at once."""
-    sitl = sitl_dir_from_env()
-    if sitl is None:
-        pytest.skip("real PX4 SITL not configured")
-    assert check_sitl_dir(sitl) is None, check_sitl_dir(sitl)
-    if os.geteuid() != 0:
-        pytest.skip("needs root for unshare -n / mount (a private network namespace)")
+def _fly_forms(sitl: Path, forms: tuple[str, ...], tmp_path_factory: pytest.TempPathFactory
+               ) -> dict[str, tuple[int, Path]]:
+    """Fly ``forms`` at once, each with 3 PX4 instances in its own network namespace;
+    every instance is stopped before this returns."""
     spaces: dict[str, Netns] = {}
     try:
         procs = {}
-        for form in FORMS:
+        for form in forms:
             ns = spaces[form] = Netns(tmp_path_factory.mktemp(f"px4-{form}"))
             ns.start_px4(sitl.resolve(), 3, spacing_m=SPACING_M, sysid_base=SYSID_BASE.get(form))
         for form, ns in spaces.items():
@@ -54,10 +52,25 @@ def flights(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, tupl
         for form, proc in procs.items():
             proc.communicate(timeout=FLIGHT_WALL_S)
             done[form] = (proc.returncode, spaces[form].work / "out")
-        yield done
+        return done
     finally:
         for ns in spaces.values():
             ns.close()
+
+
+@pytest.fixture(scope="module")
+def flights(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int, Path]]:
+    """form -> (fly's exit status, output folder), flown `FLIGHTS_AT_ONCE` at a time."""
+    sitl = sitl_dir_from_env()
+    if sitl is None:
+        pytest.skip("real PX4 SITL not configured")
+    assert check_sitl_dir(sitl) is None, check_sitl_dir(sitl)
+    if os.geteuid() != 0:
+        pytest.skip("needs root for unshare -n / mount (a private network namespace)")
+    done: dict[str, tuple[int, Path]] = {}
+    for k in range(0, len(FORMS), FLIGHTS_AT_ONCE):
+        done |= _fly_forms(sitl, tuple(FORMS[k:k + FLIGHTS_AT_ONCE]), tmp_path_factory)
+    return done
 
 
 def _summary(out: Path) -> dict:
