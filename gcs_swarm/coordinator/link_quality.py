@@ -1,9 +1,11 @@
 """Packets lost on the way from each vehicle, from MAVLink's sequence numbers.
 
 Every MAVLink sender numbers its packets 0..255 in turn, per (system id, component id). A
-packet whose number is ahead of the next expected one by k means k packets lost on the way
-(QGroundControl's link loss counts the same way); one behind it (within half the range) is a
-late or duplicated packet: counted as such, not as loss, and the expectation stays.
+packet whose number is ahead of the next expected one by k means k packets missing (counted
+lost, as QGroundControl's link loss counts); one behind it (within half the range) is late:
+if it is one of those counted missing it was reordered, not lost, and is taken back off the
+losses; else it is a duplicate. Either way it is counted late and the expectation stays, so a
+link that reorders (radio retries, jitter) is not reported as lossy.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ class LinkQuality:
 
     def __init__(self) -> None:
         self._next: dict[tuple[int, int], int] = {}  # next sequence number per sender
+        #: numbers counted lost per sender that may still come late (up to half the range back)
+        self._missing: dict[tuple[int, int], set[int]] = {}
         self._counts: dict[int, StreamCounts] = {}  # per vehicle
 
     def note(self, sys_id: int, comp_id: int, seq: int, *, radio: bool = True) -> None:
@@ -49,10 +53,20 @@ class LinkQuality:
         expected = self._next.get(key)
         if expected is not None:
             gap = (seq - expected) & 0xFF
+            missing = self._missing.get(key)
             if gap >= _HALF:
                 counts.late += 1
+                if missing is not None and seq in missing:  # reordered, not lost after all
+                    missing.discard(seq)
+                    counts.lost -= 1
                 return
-            counts.lost += gap
+            if gap:
+                counts.lost += gap
+                if missing is None:
+                    missing = self._missing[key] = set()
+                missing.update((expected + k) & 0xFF for k in range(gap))
+            if missing:  # numbers half the range behind are too old to come late now
+                missing.difference_update((seq - _HALF - k) & 0xFF for k in range(gap + 1))
         self._next[key] = (seq + 1) & 0xFF
 
     def of(self, sys_id: int) -> StreamCounts:

@@ -14,9 +14,9 @@ once as an error event, and stops the mission with its end action.
 
 from __future__ import annotations
 
+import functools
 import logging
 import operator
-import struct
 import traceback
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor
@@ -27,8 +27,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
+from gcs_swarm.mavlink.dialect import MAVLinkMessage
 from gcs_swarm.mission.domain import Mission
+from gcs_swarm.vehicles.autopilots.base import ModeCommand
+from gcs_swarm.vehicles.commands import Command
 from gcs_swarm.vehicles.fleet import Fleet, Outgoing
 from gcs_swarm.vehicles.frames import VehicleFrame
 from gcs_swarm.vehicles.setpoints import (
@@ -138,6 +140,12 @@ class SessionStats:
     yaw_changes: list[tuple[float, float]] = field(default_factory=list)
 
 
+def _inject(unit: int) -> ModeCommand:
+    """MAV_CMD_INJECT_FAILURE: ``unit`` off (PX4 needs SYS_FAILURE_EN = 1)."""
+    return ModeCommand(MAV_CMD_INJECT_FAILURE, (float(unit), float(FAILURE_TYPE_OFF), 0.0, 0.0,
+                                                0.0, 0.0, 0.0))
+
+
 class CoordinatorSession:
     """Flies one mission over a fleet of MAVLink vehicles (see module docstring)."""
 
@@ -202,7 +210,7 @@ class CoordinatorSession:
             return self.fleet.take_outbox()
         try:
             if self._failures and phases.phase is Phase.RUN:
-                self._inject_failures(phases.task_time_s(now_s))
+                self._inject_failures(now_s, phases.task_time_s(now_s))
             stream = phases.stream_ids()
             if stream:
                 self._stream(now_s, stream)
@@ -273,17 +281,18 @@ class CoordinatorSession:
         """The mission is DONE or ABORTED."""
         return self.phases.finished
 
-    def _inject_failures(self, t_task_s: float) -> None:
-        """Scheduled simulated failures whose task time has come (see ``__init__``)."""
+    def _inject_failures(self, now_s: float, t_task_s: float) -> None:
+        """Scheduled simulated failures whose task time has come (see ``__init__``). Sent as
+        a parameter write and commands with their ACK and retries, so a lossy link delays a
+        failure but does not lose it; the link failure goes after the motor failure's ACK
+        (both are MAV_CMD_INJECT_FAILURE: one pending command per id and vehicle)."""
         fleet = self.fleet
         for at_s, sid in self._failures:
             v = fleet.vehicles.get(sid)
             if v is None or sid in self._failures_enabled or t_task_s < at_s - FAILURE_ARM_LEAD_S:
                 continue
             self._failures_enabled.add(sid)
-            value = struct.unpack("<f", struct.pack("<i", 1))[0]  # byte-wise INT32 (PX4)
-            fleet.send(sid, mavlink2.MAVLink_param_set_message(
-                sid, 1, b"SYS_FAILURE_EN", value, MAV_PARAM_TYPE_INT32))
+            fleet.write_param(sid, "SYS_FAILURE_EN", 1, MAV_PARAM_TYPE_INT32, now_s)
         due = [(at_s, sid) for at_s, sid in self._failures if t_task_s >= at_s]
         for at_s, sid in due:
             self._failures.remove((at_s, sid))
@@ -292,10 +301,14 @@ class CoordinatorSession:
                 continue
             self.phases.note(f"injecting the mission's failure: vehicle {sid} killed at task "
                              f"time {at_s:g} s", "warning")
-            for unit in (FAILURE_UNIT_MOTOR, FAILURE_UNIT_MAVLINK_SIGNAL):
-                fleet.send(sid, mavlink2.MAVLink_command_long_message(
-                    sid, 1, MAV_CMD_INJECT_FAILURE, 0, float(unit), float(FAILURE_TYPE_OFF),
-                    0.0, 0.0, 0.0, 0.0, 0.0))
+            motor = fleet.command(sid, _inject(FAILURE_UNIT_MOTOR), "inject motor failure",
+                                  now_s)
+            motor.on_done = functools.partial(self._inject_link_failure, sid)
+
+    def _inject_link_failure(self, sid: int, motor: Command) -> None:
+        finished_s = motor.finished_s if motor.finished_s is not None else 0.0
+        self.fleet.command(sid, _inject(FAILURE_UNIT_MAVLINK_SIGNAL), "inject link failure",
+                           finished_s)
 
     def _stream(self, now_s: float, stream: list[int]) -> None:
         phases, fleet = self.phases, self.fleet
