@@ -119,8 +119,8 @@ class FlyApp:
 
     def link_summary(self) -> dict[str, Any]:
         """What came in over the links, for summary.json: per vehicle the packets received,
-        lost (sequence gaps), late; per link its URL, datagrams, the parser's counts and,
-        with signing, the verifier's."""
+        lost (sequence gaps), late; per link its URL, datagrams and the parser's counts;
+        with signing, the verifier's counts (accepted, unsigned, bad signature, replayed)."""
         core = self.core
         links = []
         for t, parser in zip(self.transports, core.parsers, strict=True):
@@ -130,11 +130,12 @@ class FlyApp:
             rx = getattr(t, "rx_datagrams", None)
             if rx is not None:
                 entry["rx_datagrams"] = rx
-            if parser.verifier is not None:
-                entry["signing"] = parser.verifier.counters.as_dict()
             links.append(entry)
-        return {"vehicles": core.link_quality.summary(), "links": links,
-                "unroutable_packets": core.unroutable}
+        summary: dict[str, Any] = {"vehicles": core.link_quality.summary(), "links": links,
+                                   "unroutable_packets": core.unroutable}
+        if core.signing_counters is not None:  # one verifier for every link
+            summary["signing"] = core.signing_counters.as_dict()
+        return summary
 
     def flush(self) -> None:
         """Send everything the core has queued, each packet on its path's transport; to a

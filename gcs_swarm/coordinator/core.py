@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from gcs_swarm.mavlink import FrameParser, Packer, SigningKey, TlogWriter
 from gcs_swarm.mavlink.codec import Packable
 from gcs_swarm.mavlink.dialect import MAVLinkMessage, mavlink2
-from gcs_swarm.mavlink.signing import SignatureVerifier
+from gcs_swarm.mavlink.signing import SignatureVerifier, SigningCounters
 from gcs_swarm.vehicles.proxy import CONSUMED_MESSAGE_IDS, HEARTBEAT, LOCAL_POSITION_NED
 
 from .link_quality import LinkQuality
@@ -86,10 +86,12 @@ class CoordinatorCore:
                  on_vehicle_time: Callable[[int, int], None] | None = None) -> None:
         self.session = session
         self.links = list(links)
-        self.parsers = [
-            FrameParser(wanted_ids=WANTED_IDS,
-                        verifier=SignatureVerifier(signing_key) if signing_key else None)
-            for _ in self.links]
+        # one replay state for every link: a stream is the vehicle's (system, component,
+        # link id) whichever transport carries it, so a frame captured on one link and
+        # replayed on another is a replay too (a copy heard on an alternate path as well)
+        self.verifier = SignatureVerifier(signing_key) if signing_key else None
+        self.parsers = [FrameParser(wanted_ids=WANTED_IDS, verifier=self.verifier)
+                        for _ in self.links]
         self.packer = Packer(GCS_SYSTEM_ID, GCS_COMPONENT_ID, signing_key=signing_key)
         self.paths = PathTable(s.fixed_path for s in self.links if s.fixed_path is not None)
         self.tlog = tlog
@@ -216,6 +218,11 @@ class CoordinatorCore:
     def finished(self) -> bool:
         """The mission is DONE or ABORTED."""
         return self.session.finished
+
+    @property
+    def signing_counters(self) -> SigningCounters | None:
+        """What the signature verifier accepted and rejected, by reason (None: unsigned)."""
+        return None if self.verifier is None else self.verifier.counters
 
     # -- bytes out -----------------------------------------------------------------------
 

@@ -169,3 +169,74 @@ async def test_speed_scales_sim_time_against_wall_time() -> None:
         assert world is not None
         # sim time is advanced by physics steps only
         assert sim.clock.now_s == pytest.approx(world.steps * world.dt_s, abs=1e-9)
+
+
+async def test_signed_simulator_rejects_10000_hostile_frames_of_each_kind() -> None:
+    """The simulator's side of the signing attacks (the coordinator's: tests/coordinator/
+    test_signing_attacks.py): unsigned, wrong-key, forged far-future timestamps, replays on
+    the same link and on the vehicle's other link (the GCS mirror: one replay state per
+    vehicle), and a stream more than a minute old are all rejected and counted; the real
+    ground station's commands are each accepted once among them."""
+    plan = _plan()
+    key = SigningKey(bytes(range(32)))
+    n = 10_000
+    config = SimConfig(count=1, signing_key=key, ports=plan, gcs_mirror=True)
+    attacker = _listen(plan.remote_port_base + 5)
+    try:
+        async with SimBridge(config, world_factory=fake_world) as sim:
+            ap = sim.world.autopilots[0]  # type: ignore[union-attr]
+            assert isinstance(ap, FakeAutopilot)
+            counters = sim.endpoints[0].signing_counters
+            assert counters is not None
+            api = ("127.0.0.1", plan.api_port_base)
+            mirror = ("127.0.0.1", plan.mirror_port_base)
+            gcs = Packer(245, 190, signing_key=key)
+
+            def ping(packer: Packer, k: int) -> bytes:  # COMMAND_LONG 512 asks; answered
+                return packer.pack(packer.mav.command_long_encode(
+                    1, 1, 512, 0, float(k), 0, 0, 0, 0, 0, 0))
+
+            captured = [ping(gcs, k) for k in range(50)]
+            for raw in captured:
+                attacker.sendto(raw, api)
+            await sim.wait_until(lambda: counters.accepted == 50, TIMEOUT_S)
+
+            def forged(raw: bytes) -> bytes:
+                trailer = len(raw) - 13
+                ts = int.from_bytes(raw[trailer + 1: trailer + 7], "little") + 10 ** 14
+                return raw[: trailer + 1] + ts.to_bytes(6, "little") + raw[trailer + 7:]
+
+            unsigned = Packer(245, 190)
+            wrong = Packer(245, 190, signing_key=SigningKey(b"x" * 32))
+            stale = Packer(246, 190, signing_key=key, now_unix_s=time.time() - 120.0)
+            kinds = [
+                (lambda k: ping(unsigned, k), api),
+                (lambda k: ping(wrong, k), api),
+                (lambda k: forged(captured[k % 50]), api),
+                (lambda k: captured[k % 50], api),
+                (lambda k: captured[k % 50], mirror),
+                (lambda k: ping(stale, k), api),
+            ]
+            def rejected() -> int:
+                return (counters.unsigned_rejected + counters.badsig_rejected
+                        + counters.replay_rejected)
+
+            legit = 50
+            sent = 0
+            for make, dest in kinds:
+                for k in range(n):
+                    attacker.sendto(make(k), dest)
+                    sent += 1
+                    if k % 500 == 499:  # paced: the kernel's buffer never overflows
+                        attacker.sendto(ping(gcs, 1000 + legit), api)
+                        legit += 1
+                        await sim.wait_until(
+                            lambda s=sent, g=legit: rejected() == s and counters.accepted == g,
+                            TIMEOUT_S)
+            assert counters.unsigned_rejected == n
+            assert counters.badsig_rejected == 2 * n
+            assert counters.replay_rejected == 3 * n
+            # only the real ground station's commands reached the autopilot, each once
+            assert [t for t, _ in ap.received].count("COMMAND_LONG") == legit
+    finally:
+        attacker.close()
