@@ -130,3 +130,74 @@ def test_fly_connect_to_separately_started_simulator(tmp_path) -> None:
         assert "phase done" in out and "Traceback" not in err
     finally:
         stop(sim)
+
+
+def _heard(listener: Listener, modes: dict[int, tuple[int, int]], sim_s: dict[int, float]
+           ) -> None:
+    """Fold the listener's frames into each vehicle's last (custom_mode, base_mode) and sim
+    time (its last LOCAL_POSITION_NED)."""
+    for f in listener.poll():
+        name = f.msg.get_type()
+        if name == "LOCAL_POSITION_NED":
+            sim_s[f.sys_id] = f.msg.time_boot_ms / 1000.0
+        elif name == "HEARTBEAT" and f.comp_id == 1:
+            modes[f.sys_id] = (f.msg.custom_mode, f.msg.base_mode)
+
+
+def test_sigstopped_coordinator_vehicles_leave_offboard_and_the_run_ends_safely(
+        tmp_path) -> None:
+    """The coordinator frozen (SIGSTOP, as a hung process) for 3 s of the vehicles' time in
+    RUN: its setpoints stop, so every vehicle leaves OFFBOARD as after a kill; after SIGCONT
+    the coordinator sees them out of OFFBOARD, ends the mission with its end action and
+    writes its outputs. Watched on sim-bridge's GCS mirror (the coordinator's own ports are
+    the coordinator's)."""
+    ports = free_port_bases(3)
+    mirror_base, mirror_remote = free_port_bases(3)
+    sim = sim_bridge_child(3, 1.0, ports, "--gcs-mirror", "--mirror-port-base",
+                           str(mirror_base), "--mirror-remote-port", str(mirror_remote))
+    listener = Listener([mirror_remote])
+    fly = None
+    try:
+        mission = write_mission(tmp_path, BARRIER3.format(duration=200))
+        urls = [f"udpin://127.0.0.1:{ports[1] + i}" for i in range(3)]
+        fly = fly_child(fly_args(mission, tmp_path / "out", connect=urls, speed=1.0,
+                                 quiet=False))
+        wait_for_line(fly, lambda s: "phase run" in s, timeout_s=120)
+        modes: dict[int, tuple[int, int]] = {}
+        sim_s: dict[int, float] = {}
+        _heard(listener, modes, sim_s)
+        fly.send_signal(signal.SIGSTOP)
+        _heard(listener, modes, sim_s)
+        stop_s = max(sim_s.values())
+        left_s: dict[int, float] = {}
+        deadline = time.monotonic() + 60
+        # frozen until every vehicle shows it left OFFBOARD and 3 s of their time went by
+        while time.monotonic() < deadline and not (
+                len(left_s) == 3 and min(sim_s.values()) >= stop_s + 3.0):
+            _heard(listener, modes, sim_s)
+            for sid, (custom, _) in modes.items():
+                if custom != PX4_MODE_OFFBOARD and sid not in left_s:
+                    left_s[sid] = sim_s[sid]
+        fly.send_signal(signal.SIGCONT)
+        assert set(left_s) == {1, 2, 3}, modes
+        for sid, t in left_s.items():
+            # COM_OF_LOSS_T plus PX4's 0.1 s, seen at the next 1 Hz heartbeat
+            assert t - stop_s <= COM_OF_LOSS_T_S + 0.1 + 1.0, (sid, t - stop_s)
+        _, err = fly.communicate(timeout=180)
+        assert "Traceback" not in err, err
+        summary = read_summary(tmp_path / "out")
+        assert summary["exit_code"] == fly.returncode != 0 and not summary["completed"]
+        assert (tmp_path / "out" / "trajectory.csv").exists()
+        # and every vehicle ends down and disarmed (the end action, or the vehicle's own)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (
+                len(modes) == 3 and all(not base & 0x80 for _, base in modes.values())):
+            _heard(listener, modes, sim_s)
+        assert all(not base & 0x80 for _, base in modes.values()), modes
+    finally:
+        listener.close()
+        if fly is not None and fly.poll() is None:
+            fly.send_signal(signal.SIGCONT)
+            fly.kill()
+            fly.wait()
+        stop(sim)

@@ -110,3 +110,69 @@ def test_crop_field_through_bursty_loss_delay_reorder_and_duplication(reference_
     bursts = n * p * r / (p + r)
     _loss_within(vehicles, BURSTY_MEAN_LOSS, (1.0 / r) * math.sqrt(bursts) / n)
     assert all(c["late"] > 0 for c in vehicles.values())  # the link did reorder
+
+
+BLACKHOLE_S = (60.0, 65.0)  # mission s, in RUN (which starts at about 12 s)
+LINK_TIMEOUT_S = 3.0  # PhaseConfig.link_timeout_s: not heard this long = lost
+
+
+def test_a_vehicle_black_holed_for_5_s_holds_is_lost_and_rejoins(tmp_path) -> None:
+    """Vehicle 2's link carries nothing either way for 5 s: the coordinator takes it out of
+    the partition, marks it lost within the link timeout + 0.5 s; the vehicle leaves OFFBOARD
+    and holds (its offboard-loss failsafe, timed against PX4 in
+    tests/sim_bridge/autopilot/test_autopilot_offboard.py); once heard again it is switched
+    back and re-integrated, and every tick's partition has each vehicle once."""
+    start_s, end_s = BLACKHOLE_S
+    rule = f"    - {{vehicle: 2, blackholes: [[{start_s}, {end_s}]]}}\n"
+    code, out = _fly_with_links(tmp_path, "sitl-crop-field.yaml", rule)
+    summary = read_summary(out)
+    events = summary["events"]
+    assert code == 0 and summary["completed"], "\n".join(events)
+    assert summary["coverage_fraction"] >= 0.99 and summary["min_separation_flight_m"] >= D_C
+
+    def first(text: str) -> float:
+        return next(float(e.split()[0]) for e in events if text in e)
+
+    lost_s = first("vehicle 2 dropped: heartbeat lost")
+    assert LINK_TIMEOUT_S <= lost_s - start_s <= LINK_TIMEOUT_S + 0.5
+    back_s = first("vehicle 2 is back: re-integrated")
+    # heard again at the window's end; its mode switch answered within a heartbeat period
+    assert end_s <= back_s <= end_s + 2.0
+    assert summary["vehicles_lost"] == []  # back in the mission, not lost for good
+
+    tlog = _vehicle2_tlog(out / "flight.tlog")
+    # nothing of vehicle 2 reached the coordinator inside the window
+    assert not any(start_s + 0.05 < t < end_s for t, _, _ in tlog["positions"])
+    # it had left OFFBOARD: PX4 announces the switch back when the coordinator sends it
+    assert any(t >= end_s and text == "Mode: Offboard" for t, text in tlog["texts"])
+    # and held: it went less than half as far as its last velocity would have taken it
+    before = [(p, v) for t, p, v in tlog["positions"] if t <= start_s]
+    after = [p for t, p, _ in tlog["positions"] if t >= end_s]
+    (p0, v0), p1 = before[-1], after[0]
+    assert np.linalg.norm(p1 - p0) <= 0.5 * np.linalg.norm(v0) * (end_s - start_s)
+
+    data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    for t in np.unique(data[:, 0]):
+        ids = data[data[:, 0] == t, 1]
+        assert len(ids) == len(set(ids)), t  # no vehicle twice in a tick's partition
+
+
+def _vehicle2_tlog(path: Path) -> dict[str, list[Any]]:
+    """Vehicle 2's positions (boot s, xy m, vxy m/s) and STATUSTEXTs (boot s, text)."""
+    from pymavlink import mavutil
+
+    out: dict[str, list[Any]] = {"positions": [], "texts": []}
+    log = mavutil.mavlink_connection(str(path))
+    last_s = 0.0
+    try:
+        while (m := log.recv_match()) is not None:
+            if m.get_srcSystem() != 2:
+                continue
+            if m.get_type() == "LOCAL_POSITION_NED":
+                last_s = m.time_boot_ms / 1000.0
+                out["positions"].append((last_s, np.array([m.x, m.y]), np.array([m.vx, m.vy])))
+            elif m.get_type() == "STATUSTEXT":
+                out["texts"].append((last_s, m.text))
+    finally:
+        log.close()
+    return out
