@@ -70,6 +70,18 @@
 # failures:                  optional simulated failures
 #   - {vehicle: 3, kill_at: 21.0}   vehicle = MAVLink system id, 1..count (1-based; vehicle 1
 #                            is the first initial position); kill_at in 0..duration s
+# world:                     optional: what the built-in simulator's world holds (`fly`
+#                            without connections; the coordinator never reads it)
+#   links:                   link faults, drawn in simulation time from `seed` (netem's model)
+#     - vehicle: 2           system id (omit: every vehicle; a rule for one vehicle wins)
+#       direction: both      up (to the vehicle) | down (from it) | both (default)
+#       loss: 0.3            share lost independently, 0..1 (or gemodel, not both)
+#       gemodel: {p: 0.0278, r: 0.25, loss_bad: 1, loss_good: 0}   bursty loss per packet:
+#                            good->bad p, bad->good r (mean burst 1/r packets), loss in each
+#       duplicate: 0.05      share sent twice
+#       delay: 0.15          s, each packet (0..60); jitter: 0.05 s uniform +- (<= delay)
+#       reorder: 0.05        share that skips the delay (needs a delay), as netem's reorder
+#       blackholes: [[60, 65]]  mission-time windows [start, end] s in which all is lost
 # connections: []            optional MAVLink URLs for `fly` (default: built-in simulator):
 #                            udpin://host:port, udpout://host:port, tcpout://host:port,
 #                            serial://device:baud (e.g. serial:///dev/ttyUSB0:57600)
