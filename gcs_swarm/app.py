@@ -100,10 +100,11 @@ def result_track(result: SimulationResult) -> Track:
     return Track(result.t_s, result.pos_m, result.vel_m_s, result.alive)
 
 
-def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
-    """`gcs-swarm simulate`: the kinematic simulation of eq. 10 and its outputs."""
+def run_simulate(path: str, out_dir: str, *, quiet: bool = False, paper: bool = False) -> int:
+    """`gcs-swarm simulate`: the kinematic simulation of eq. 10 and its outputs, through
+    fly's safety layer (``paper``: the paper's model, u_max only; `sim.kinematic`)."""
     from gcs_swarm.output.report import summarise, write_outputs  # matplotlib: load on use
-    from gcs_swarm.sim.kinematic import simulate
+    from gcs_swarm.sim.kinematic import paper_model, simulate
 
     err = Console(stderr=True)
     mission = load_or_report(path, err)
@@ -125,11 +126,13 @@ def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
             mission,
             on_progress=lambda f: progress.update(job, completed=f),
             snapshot_times_s=_snapshot_times(mission),
+            safety=paper_model(mission) if paper else None,
         )
     track = result_track(result)
     summary = summarise(mission, result.motion, track, result.centroid_m[-1],
                         completed=result.completed,
-                        extra={"seed": mission.seed, "rate_hz": mission.control.rate_hz})
+                        extra={"seed": mission.seed, "rate_hz": mission.control.rate_hz,
+                               "separation_guard": not paper})
     snaps = [
         (s.t_s, s.region, s.partition.projected_b, s.partition.centroid_b)
         for s in result.snapshots
@@ -148,6 +151,6 @@ def run_simulate(path: str, out_dir: str, *, quiet: bool = False) -> int:
         Console(stderr=True).print(
             f"[yellow]warning:[/yellow] the closest two vehicles came "
             f"{summary['min_separation_m']:.3f} m apart, below d_c = {d_c:g} m "
-            "(summary.json: separation_below_d_c)", highlight=False)
+            "(summary.json: separation_below_d_c)", highlight=False, soft_wrap=True)
     console.print(f"wrote {len(files)} files to {out_dir}", highlight=False)
     return EXIT_COMPLETED if result.completed else EXIT_NOT_COMPLETED

@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("mission")
     sim.add_argument("--out", required=True, help="output directory")
     sim.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    sim.add_argument("--paper-model", action="store_true",
+                     help="the paper's model (eq. 10 with u_max only): no separation guard "
+                     "and no geofence (default: fly's safety layer)")
     plan = sub.add_parser("plan", help="plan a field survey: plan.png, plan.geojson, summary")
     plan.add_argument("mission")
     plan.add_argument("--out", required=True, help="output directory")
@@ -90,7 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "check":
             return app.run_check(args.mission)
         if args.command == "simulate":
-            return app.run_simulate(args.mission, args.out, quiet=args.quiet)
+            return app.run_simulate(args.mission, args.out, quiet=args.quiet,
+                                    paper=args.paper_model)
         if args.command == "plan":
             from gcs_swarm.survey.plan_command import run_plan
 

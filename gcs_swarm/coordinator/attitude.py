@@ -35,8 +35,7 @@ from gcs_swarm.coverage.tracking import (
     tracking_accel,
 )
 from gcs_swarm.mission.domain import Mission
-
-from .safety import SafetyLayer
+from gcs_swarm.safety import SafetyLayer
 
 FloatArray = NDArray[np.float64]
 

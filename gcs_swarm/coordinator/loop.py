@@ -25,9 +25,8 @@ from gcs_swarm.geometry.pairs import DelaunayCache
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
 from gcs_swarm.mission.domain import Mission, SetpointForm, SurveyTask
+from gcs_swarm.safety import SafetyLayer, SafetyReport, mission_safety
 from gcs_swarm.task_motion import motion_for
-
-from .safety import BoxFence, SafetyLayer, SafetyReport
 
 if TYPE_CHECKING:
     from gcs_swarm.survey.replanner import SurveyReplanner
@@ -36,10 +35,6 @@ FloatArray = NDArray[np.float64]
 Level = Literal["info", "warning", "error"]
 PartitionFn = Callable[[PlanarRegion, FloatArray], Partition]
 
-FENCE_MARGIN_M = 10.0
-#: The safety layer stops a pair closing in at this multiple of d_c: a margin for what its
-#: braking model (`safety.separation_guard`) does not capture.
-SEPARATION_STOP_FACTOR = 1.5
 #: PX4's position loop gains, 1/s, mission ENU axes (its defaults MPC_XY_P 0.95, MPC_Z_P 1.0):
 #: in OFFBOARD PX4 flies vel = gain * (target - position) + velocity feed-forward.
 PX4_POSITION_GAIN_PER_S = np.array([0.95, 0.95, 1.0])
@@ -94,22 +89,6 @@ class TickCommand:
         return float(np.linalg.norm(self.centroid_m - self.pos_m, axis=1).mean())
 
 
-def mission_fence(mission: Mission, motion: RegionMotion, margin_m: float = FENCE_MARGIN_M,
-                  samples: int = 50) -> BoxFence:
-    """A box around everything the mission should visit: F(t) over the task (sampled), the
-    field, and the start positions, grown by ``margin_m``."""
-    end = motion.end_s if motion.end_s is not None else mission.duration_s
-    times = np.linspace(0.0, max(float(end), 0.0), samples)
-    pts = [motion.region_at(float(t)).vertices_m for t in times]
-    pts.append(np.asarray(mission.vehicles.initial_positions_m, dtype=float))
-    field = getattr(mission.task, "field_m", None)
-    if field is not None:  # a ground outline: (k, 3) for a path task, (k, 2) x, y for a survey
-        field = np.asarray(field, dtype=float)
-        pts.append(field if field.shape[1] == 3 else np.column_stack([field, np.zeros(len(field))]))
-    allpts = np.vstack(pts)
-    return BoxFence(allpts.min(axis=0) - margin_m, allpts.max(axis=0) + margin_m)
-
-
 class ControlLoop:
     """Runs the coverage control of one mission, one tick at a time.
 
@@ -141,12 +120,8 @@ class ControlLoop:
         self.motion = motion if motion is not None else motion_for(
             mission.task, n_vehicles=mission.vehicles.count)
         self._notes: list[tuple[Level, str]] = []
-        d_c = mission.control.repulsion_distance_m
-        self.safety = safety if safety is not None else SafetyLayer(
-            max_speed_m_s=mission.vehicles.max_speed_m_s,
-            fence=mission_fence(mission, self.motion),
-            stop_distance_m=SEPARATION_STOP_FACTOR * d_c,
-        )
+        # the same layer `simulate` flies (gcs_swarm.safety: one model in both)
+        self.safety = safety if safety is not None else mission_safety(mission, self.motion)
         self.form: SetpointForm = form if form is not None else mission.control.setpoint
         self._partition = partition if partition is not None else fast_partition()
         warm_up()  # compile or load the partition kernels now, never in a control tick

@@ -4,6 +4,11 @@ Fixed step dt = 1 / control.rate_hz; the control input is held over each step (w
 digital controller does), so p(t + dt) = p(t) + u dt exactly. Deterministic: the only
 randomness is the mission's seeded start positions.
 
+Every input passes through the safety layer `fly` uses (`gcs_swarm.safety.mission_safety`,
+built from the mission as the coordinator's control tick builds it): separation guard,
+geofence, then the clamp to u_max = vehicles.max_speed, so the two fly one model. The paper's
+own model (section 6.1: eq. 10 with eq. 11's u_max and nothing else) is `paper_model`.
+
 Survey tasks start with a join phase, as `fly` does: F(t) is held at F(0) until the team has
 joined it (mean |C_Vi - p_i| <= JOIN_TOLERANCE_M, or JOIN_TIMEOUT_S has passed), and only then
 does the task clock start; the mission's duration and failure times count on that clock. The
@@ -18,12 +23,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gcs_swarm.coverage.control import clamp_speed, control_input
+from gcs_swarm.coverage.control import control_input
 from gcs_swarm.coverage.cost import locational_cost
 from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import Partition, partition_swarm
 from gcs_swarm.mission.domain import Mission, SurveyTask
+from gcs_swarm.safety import SafetyLayer, mission_safety
 from gcs_swarm.survey.schedule import survey_schedule
 from gcs_swarm.task_motion import motion_for
 
@@ -79,6 +85,8 @@ class SimulationResult:
     centroid_m (T, N, 3) (NaN for lost vehicles), alive (T, N), cost (T,) eq. 8 over live
     vehicles, regions (T,) F(t) per tick. ``task_start_s`` is when the task clock started
     (after the join phase of a survey, else 0); ``motion`` is on the simulation clock.
+    ``safety``: the layer every input went through; ``separation_limited`` (T, N): which
+    vehicles' inputs its separation guard cut at each tick.
     """
 
     mission: Mission
@@ -93,6 +101,14 @@ class SimulationResult:
     snapshots: list[Snapshot] = field(default_factory=list)
     completed: bool = True
     task_start_s: float = 0.0
+    safety: SafetyLayer | None = None
+    separation_limited: NDArray[np.bool_] | None = None
+
+
+def paper_model(mission: Mission) -> SafetyLayer:
+    """The paper's simulation model (section 6.1): only u_max (eq. 11, vehicles.max_speed)
+    on the law's input; no separation guard, no geofence."""
+    return SafetyLayer(max_speed_m_s=mission.vehicles.max_speed_m_s, stop_distance_m=None)
 
 
 def simulate(
@@ -100,6 +116,7 @@ def simulate(
     *,
     on_progress: Callable[[float], None] | None = None,
     snapshot_times_s: Sequence[float] = (),
+    safety: SafetyLayer | None = None,
 ) -> SimulationResult:
     """Fly the mission's team with eq. 10 until the task is over on the task clock.
 
@@ -109,7 +126,8 @@ def simulate(
     neighbours re-partition at the next tick (the paper's case 5); a survey is then re-planned
     for the smaller team (`replan_remaining`: the rest of the field with a narrower F(t) from
     where F is). A survey first joins F(0) (see the module docstring), so its log is longer
-    than its task by the join.
+    than its task by the join. ``safety``: the layer the inputs pass through (default the
+    mission's, `mission_safety`, exactly as `fly`'s control tick builds it).
     """
     dt = 1.0 / mission.control.rate_hz
     joins = isinstance(mission.task, SurveyTask)
@@ -125,6 +143,8 @@ def simulate(
         motion = replanner.motion
     else:
         motion = motion_for(mission.task, n_vehicles=n)
+    if safety is None:
+        safety = mission_safety(mission, motion)
     planned_end_s = motion.end_s
     pos = np.array(mission.vehicles.initial_positions_m, dtype=float)
     alive = np.ones(n, dtype=bool)
@@ -138,6 +158,7 @@ def simulate(
     vel_log: list[FloatArray] = []
     cen_log: list[FloatArray] = []
     alive_log: list[NDArray[np.bool_]] = []
+    limited_log: list[NDArray[np.bool_]] = []
     cost_log: list[float] = []
     regions: list[PlanarRegion] = []
     snapshots: list[Snapshot] = []
@@ -160,7 +181,9 @@ def simulate(
         pos_log.append(pos)
         vel = np.zeros((n, 3))
         cen = np.full((n, 3), np.nan)
+        limited = np.zeros(n, dtype=bool)
         vel_log.append(vel)
+        limited_log.append(limited)
         cen_log.append(cen)
         if replanner is not None and start_k is not None and k == start_k:
             task_steps = _survey_steps(mission, motion, planned_end_s, dt)
@@ -180,12 +203,12 @@ def simulate(
         while pending_snaps and start_k is not None and pending_snaps[0] <= task_t + 1e-9:
             pending_snaps.pop(0)
             snapshots.append(Snapshot(t, region, live, part))
-        # u_max of eq. 11 (vehicles.max_speed), clamped as the last stage of fly's safety
-        # layer clamps it: the laws alone (linear, repulsive) can ask for more
-        u = clamp_speed(control_input(
-            mission.control, part.centroid_world_m, pos[live], mission.vehicles.comm_range_m
-        ), mission.vehicles.max_speed_m_s)
+        # fly's velocity form: the law's input through the safety layer (its last stage
+        # clamps to u_max of eq. 11: the laws alone, linear and repulsive, can ask for more)
+        u, report = safety.apply(pos[live], control_input(
+            mission.control, part.centroid_world_m, pos[live], mission.vehicles.comm_range_m))
         vel[live] = u
+        limited[live[report.separation_limited]] = True
         if start_k is None:
             err = np.linalg.norm(part.centroid_world_m - pos[live], axis=1)
             if float(err.mean()) <= JOIN_TOLERANCE_M or k >= join_steps:
@@ -219,6 +242,8 @@ def simulate(
         snapshots=snapshots,
         completed=completed,
         task_start_s=task_start_s,
+        safety=safety,
+        separation_limited=np.array(limited_log).reshape(ticks, n),
     )
 
 

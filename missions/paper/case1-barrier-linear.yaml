@@ -12,7 +12,7 @@
 #   comm_range r_c = 8 m > r_s reaches every Voronoi neighbour on the barrier.
 # - duration = 250 s: with K-bar = 0.3 the last centimetres of Lloyd's descent are slow; a
 #   kinematic check reached mean |C_Vi - p_i| < 1 cm after about 190 s; `gcs-swarm
-#   simulate` ends at 5.4 mm with a peak speed of 6.1 m/s.
+#   simulate --paper-model` ends at 5.4 mm with a peak speed of 6.1 m/s.
 # - seed 7: the same start positions as the other paper cases.
 name: case1-barrier-linear
 frame: local

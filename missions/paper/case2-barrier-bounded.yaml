@@ -84,7 +84,8 @@
 #   configuration no point of B is farther than about 1.8 m from its vehicle.
 #   comm_range r_c = 8 m > r_s reaches every Voronoi neighbour on the barrier.
 # - duration = 100 s: the kinematic check reached mean |C_Vi - p_i| < 1 cm after about 57 s
-#   (gamma = 1: not within 100 s); `gcs-swarm simulate` ends at 3.6 mm.
+#   (gamma = 1: not within 100 s); `gcs-swarm simulate --paper-model` ends at
+#   3.6 mm.
 # - seed 7: the same start positions as the other paper cases.
 name: case2-barrier-bounded
 frame: local

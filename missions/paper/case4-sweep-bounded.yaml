@@ -14,8 +14,8 @@
 #   x = 10..~25 go by before anyone climbs there. A kinematic check of case 4 (seed 7) measured the covered fraction of
 #   S: r_s = 2 m -> 90.5 %, 2.5 -> 92.8 %, 4 -> 97.3 %, 5 -> 98.8 %, 5.5 -> 99.4 %,
 #   6 -> 99.7 %; of case 3 (linear law): 2 -> 88.9 %, 3 -> 97.3 %, 4 -> 99.1 %, 5 -> 99.8 %.
-#   r_s = 6 m leaves margin for both: `gcs-swarm simulate` reports coverage_fraction
-#   0.997 for case 4 and 0.9999 for case 3 (and 0.906 for case 4 at r_s = 2 m).
+#   r_s = 6 m leaves margin for both: `gcs-swarm simulate --paper-model` reports
+#   coverage_fraction 0.997 for case 4 and 0.9999 for case 3 (and 0.906 for case 4 at r_s = 2 m).
 #   comm_range r_c = 12 m > r_s.
 # - duration = 50 s: 50 m / 1.5 m/s = 33.3 s of sweep, then F(t) stops at x = 60 and the
 #   speeds fall to zero within a few seconds.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gcs_swarm.coordinator.loop import ControlLoop, mission_fence
+from gcs_swarm.coordinator.loop import ControlLoop
 from gcs_swarm.coverage.control import control_input
 from gcs_swarm.mission.domain import (
     BarrierTask,
@@ -15,6 +15,7 @@ from gcs_swarm.mission.domain import (
     VehicleTeam,
     frozen_array,
 )
+from gcs_swarm.safety import mission_fence
 from gcs_swarm.task_motion import motion_for
 
 WALL = frozen_array([[0, 0, 0], [20, 0, 0], [20, 0, 10], [0, 0, 10]])  # vertical, in x-z

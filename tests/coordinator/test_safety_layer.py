@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gcs_swarm.coordinator.safety import (
+from gcs_swarm.safety import (
     BoxFence,
     CylinderFence,
     SafetyLayer,
@@ -150,7 +150,7 @@ def test_separation_guard_has_the_bits_of_the_add_at_version() -> None:
     other, the same limited velocities, bit for bit, as the np.add.at sum it replaced."""
     from scipy.spatial import cKDTree
 
-    from gcs_swarm.coordinator.safety import BRAKE_ACCEL_M_S2, REACT_S
+    from gcs_swarm.safety import BRAKE_ACCEL_M_S2, REACT_S
 
     rng = np.random.default_rng(3)
     for n in (2, 5, 40, 250):

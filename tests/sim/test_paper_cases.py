@@ -1,7 +1,10 @@
 """The paper's simulation cases 1-4 (section 6.1) reproduced by `simulate` (eq. 10).
 
 Numbers asserted here are the paper's (figures 2-9, DESIGN.md's reference numbers); the
-mission files in missions/paper/ state the gamma and r_s we chose.
+mission files in missions/paper/ state the gamma and r_s we chose. They are the paper's
+model's (`paper_model`: u_max only, `simulate --paper-model`); `simulate`'s default flies
+fly's safety layer too, whose separation guard holds back vehicles that start within its
+stop distance (tests/sim/test_simulate_safety.py).
 """
 
 from functools import cache
@@ -14,7 +17,7 @@ from gcs_swarm.app import result_track
 from gcs_swarm.coverage.control import bounded_law_max_speed
 from gcs_swarm.mission.loader import load_mission
 from gcs_swarm.output.metrics import coverage_fraction, min_separation_m
-from gcs_swarm.sim.kinematic import SimulationResult, simulate
+from gcs_swarm.sim.kinematic import SimulationResult, paper_model, simulate
 
 PAPER = Path(__file__).parents[2] / "missions" / "paper"
 G0 = 1.5
@@ -22,7 +25,8 @@ G0 = 1.5
 
 @cache
 def run(name: str) -> SimulationResult:
-    return simulate(load_mission(PAPER / f"{name}.yaml"))
+    mission = load_mission(PAPER / f"{name}.yaml")
+    return simulate(mission, safety=paper_model(mission))
 
 
 def speeds(result: SimulationResult) -> np.ndarray:

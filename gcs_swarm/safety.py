@@ -1,11 +1,16 @@
 """The safety layer every velocity command passes through (pure numpy, mission ENU frame).
 
+One model for `fly` and `simulate`: the coordinator's control tick (`coordinator.loop`) and
+the kinematic simulation (`sim.kinematic`) both build the layer of a mission with
+`mission_safety`, so the two fly the same limits with the same parameters.
+
 Order of `SafetyLayer.apply`: minimum-separation guard, geofence, then the speed clamp to
 u_max last, so the final command never exceeds u_max whatever the other stages did.
 
 - Separation: for each pair closer than the guard distance, each vehicle's velocity component
   *towards* the other is cut to what the pair can still stop from before ``stop_distance_m``,
-  given a reaction delay and a braking deceleration (moving apart is never limited).
+  given a reaction delay and a braking deceleration (moving apart is never limited), and a
+  vehicle is never made faster than it was commanded.
 - Geofence (box or cylinder): the velocity component towards a wall is limited to
   ``gain_1_s * distance_to_wall``, so a vehicle brakes smoothly to the wall and one outside it
   is pushed back in.
@@ -21,6 +26,8 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from gcs_swarm.coverage.control import clamp_speed, scatter_add
+from gcs_swarm.coverage.motion import RegionMotion
+from gcs_swarm.mission.domain import Mission
 
 FloatArray = NDArray[np.float64]
 
@@ -169,6 +176,51 @@ _NONE.setflags(write=False)
 _REACH_MARGIN_M = 1e-6
 
 
+def hold_pair_limits(
+    pos_m: FloatArray, guarded_m_s: FloatArray, commanded_m_s: FloatArray,
+    rows: NDArray[np.int64], stop_distance_m: float, guard_distance_m: float,
+    accel_m_s2: float = BRAKE_ACCEL_M_S2, react_s: float = REACT_S,
+) -> FloatArray:
+    """`separation_guard`'s velocities with each of ``rows`` (the vehicles it limited) scaled
+    down, m/s, until every pair's limit holds at once and no vehicle is faster than it was
+    commanded.
+
+    The guard cuts each pair's approach on its own and sums the cuts: in a crowd a vehicle's
+    cut away from one neighbour can carry it towards another faster than that pair allows
+    (a 300-vehicle start box closed pairs to 5 mm so), and cuts along nearly the same
+    direction add up past what each asked, speeding the vehicle up. Scaling a velocity by
+    s in [0, 1] keeps every limit it already meets (each pair's allowed approach speed is
+    >= 0), so one scale per vehicle, the smallest its pairs ask, meets them all; and a law's
+    bound (eq. 18) still holds after the layer.
+    """
+    if len(rows) == 0:
+        return guarded_m_s
+    out = guarded_m_s.copy()
+    was = np.linalg.norm(commanded_m_s[rows], axis=1)
+    now = np.linalg.norm(out[rows], axis=1)
+    scale = np.ones(len(out))
+    scale[rows] = np.divide(was, now, out=np.ones_like(now), where=now > was)
+    pairs = cKDTree(pos_m).query_pairs(guard_distance_m, output_type="ndarray")
+    if len(pairs):
+        limited = np.zeros(len(out), dtype=bool)
+        limited[rows] = True
+        pairs = pairs[limited[pairs[:, 0]] | limited[pairs[:, 1]]]
+        i, j = pairs[:, 0], pairs[:, 1]
+        diff = pos_m[j] - pos_m[i]
+        d = np.linalg.norm(diff, axis=1)
+        keep = d > 0.0  # coincident vehicles have no direction to brake along
+        i, j, diff, d = i[keep], j[keep], diff[keep], d[keep]
+        u = diff / d[:, None]
+        allowed = 0.5 * stoppable_speed_m_s(d - stop_distance_m, accel_m_s2, react_s)
+        for k, direction in ((i, u), (j, -u)):
+            approach = np.einsum("ij,ij->i", out[k], direction)
+            over = approach > allowed
+            if over.any():  # approach > allowed >= 0: the ratio is in [0, 1)
+                np.minimum.at(scale, k[over], allowed[over] / approach[over])
+    out[rows] *= scale[rows, None]
+    return out
+
+
 @dataclass(frozen=True)
 class SafetyReport:
     """What the safety layer changed on one tick (indices into the rows it was given)."""
@@ -180,24 +232,35 @@ class SafetyReport:
 
 @dataclass(frozen=True)
 class SafetyLayer:
-    """u_max, geofence and separation limits of one mission."""
+    """u_max, geofence and separation limits of one mission.
+
+    ``fence`` None: no geofence; ``stop_distance_m`` None: no separation guard (the speed
+    clamp to ``max_speed_m_s`` is always on).
+    """
 
     max_speed_m_s: float
     fence: Geofence | None = None
-    stop_distance_m: float = 0.5
+    stop_distance_m: float | None = 0.5
     fence_gain_1_s: float = 1.0
     _eps: float = field(default=1e-9, repr=False)
 
     @property
     def guard_distance_m(self) -> float:
-        """Pairs closer than this are checked (`guard_distance_m`), m."""
+        """Pairs closer than this are checked (`guard_distance_m`), m (0 without a guard)."""
+        if self.stop_distance_m is None:
+            return 0.0
         return guard_distance_m(self.stop_distance_m, self.max_speed_m_s)
 
     def apply(self, pos_m: ArrayLike, vel_m_s: ArrayLike) -> tuple[FloatArray, SafetyReport]:
         """Limit velocity commands (N, 3) m/s for vehicles at pos_m (N, 3) m."""
         pos = np.asarray(pos_m, dtype=float).reshape(-1, 3)
         vel = np.asarray(vel_m_s, dtype=float).reshape(-1, 3)
-        vel, sep = separation_guard(pos, vel, self.stop_distance_m, self.guard_distance_m)
+        sep = _NONE
+        if self.stop_distance_m is not None:
+            guarded, sep = separation_guard(pos, vel, self.stop_distance_m,
+                                            self.guard_distance_m)
+            vel = hold_pair_limits(pos, guarded, vel, sep, self.stop_distance_m,
+                                   self.guard_distance_m)
         fenced = np.empty(0, dtype=np.int64)
         if self.fence is not None:
             before = vel
@@ -215,3 +278,38 @@ class SafetyLayer:
         """Position targets moved inside the fence (unchanged without one)."""
         target = np.asarray(target_m, dtype=float)
         return target if self.fence is None else self.fence.clamp_position(target)
+
+
+#: How far the mission's geofence box reaches beyond everything the mission visits, m.
+FENCE_MARGIN_M = 10.0
+#: The safety layer stops a pair closing in at this multiple of d_c: a margin for what its
+#: braking model (`separation_guard`) does not capture.
+SEPARATION_STOP_FACTOR = 1.5
+
+
+def mission_fence(mission: Mission, motion: RegionMotion, margin_m: float = FENCE_MARGIN_M,
+                  samples: int = 50) -> BoxFence:
+    """A box around everything the mission should visit: F(t) over the task (sampled), the
+    field, and the start positions, grown by ``margin_m``."""
+    end = motion.end_s if motion.end_s is not None else mission.duration_s
+    times = np.linspace(0.0, max(float(end), 0.0), samples)
+    pts = [motion.region_at(float(t)).vertices_m for t in times]
+    pts.append(np.asarray(mission.vehicles.initial_positions_m, dtype=float))
+    field = getattr(mission.task, "field_m", None)
+    if field is not None:  # a ground outline: (k, 3) for a path task, (k, 2) x, y for a survey
+        field = np.asarray(field, dtype=float)
+        pts.append(field if field.shape[1] == 3 else np.column_stack([field, np.zeros(len(field))]))
+    allpts = np.vstack(pts)
+    return BoxFence(allpts.min(axis=0) - margin_m, allpts.max(axis=0) + margin_m)
+
+
+def mission_safety(mission: Mission, motion: RegionMotion) -> SafetyLayer:
+    """The safety layer of a mission whose F(t) is ``motion`` (task clock), as `fly` and
+    `simulate` both use it: u_max = vehicles.max_speed, the `mission_fence` box, and a
+    separation guard stopping pairs at SEPARATION_STOP_FACTOR x d_c (eq. 37's
+    repulsion distance, control.repulsion.distance, default 0.5 m)."""
+    return SafetyLayer(
+        max_speed_m_s=mission.vehicles.max_speed_m_s,
+        fence=mission_fence(mission, motion),
+        stop_distance_m=SEPARATION_STOP_FACTOR * mission.control.repulsion_distance_m,
+    )
