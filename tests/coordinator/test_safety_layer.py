@@ -174,3 +174,25 @@ def test_separation_guard_has_the_bits_of_the_add_at_version() -> None:
         assert len(limited) > 0 or n < 40  # the dense swarms do close in
         np.testing.assert_array_equal(got, want)
         np.testing.assert_array_equal(limited, np.unique(np.concatenate(cut)))
+
+
+def test_in_a_crowd_every_pair_limit_holds_at_once_and_nobody_is_sped_up() -> None:
+    """Summed per-pair cuts can carry a vehicle towards a third neighbour (or add up past what
+    each asked): the layer's output meets every pair's limit together."""
+    from gcs_swarm.safety import BRAKE_ACCEL_M_S2, REACT_S
+
+    rng = np.random.default_rng(11)
+    layer = SafetyLayer(max_speed_m_s=2.6, stop_distance_m=0.75)
+    pos = rng.uniform(0.0, [4.0, 4.0, 2.0], (300, 3))  # paper case 2's start box, 300 vehicles
+    cmd = rng.normal(0.0, 1.0, (300, 3))
+    cmd *= np.minimum(1.0, 2.6 / np.linalg.norm(cmd, axis=1))[:, None]
+    out, report = layer.apply(pos, cmd)
+    assert report.separation_limited.size > 0
+    diff = pos[None] - pos[:, None]  # [i, j]: from i towards j
+    d = np.linalg.norm(diff, axis=2)
+    np.fill_diagonal(d, np.inf)
+    approach = np.einsum("ik,ijk->ij", out, diff) / d
+    allowed = 0.5 * stoppable_speed_m_s(d - 0.75, BRAKE_ACCEL_M_S2, REACT_S)
+    near = d < layer.guard_distance_m
+    assert (approach[near] <= allowed[near] + 1e-12).all()  # float round-off of the products
+    assert (np.linalg.norm(out, axis=1) <= np.linalg.norm(cmd, axis=1) + 1e-12).all()
