@@ -4,6 +4,8 @@ keep-out once the team has joined F(0). Shared by the simulate and fly tests."""
 
 from __future__ import annotations
 
+import itertools
+import math
 import shutil
 from pathlib import Path
 
@@ -11,6 +13,7 @@ import numpy as np
 import pytest
 import shapely
 from scipy import ndimage
+from shapely.geometry import MultiPoint, Polygon
 
 from gcs_swarm.coverage.coverage import square_covered_mask
 from gcs_swarm.mission.domain import SurveyTask
@@ -18,6 +21,7 @@ from gcs_swarm.mission.loader import load_mission
 from gcs_swarm.output.files import read_trajectory
 from gcs_swarm.output.metrics import survey_coverage_fraction
 from gcs_swarm.survey.mission_plan import plan_for_mission
+from gcs_swarm.survey.planner import CENTRE_CLEARANCE_M, KEEP_OUT_MARGIN_M, SurveyPlan
 
 EXAMPLES = Path(__file__).parents[1] / "missions" / "examples"
 GRID_M = 0.1
@@ -93,3 +97,44 @@ def check_survey_flight(mission_path: Path, out: Path, summary: dict,
     over = shapely.contains_xy(keep_out_of(task), pos[after, 0], pos[after, 1])
     assert not over.any(), pos[after][over][:5]
     return {"coverage": coverage, "gap_m": widest_gap_m(task, pos, heading_deg[0])}
+
+
+# --- the exact sweep check, independent of the planner (issue 16: coverage is a constraint) --
+# F is a (swath) x (footprint / 2) rectangle turned to the lane heading, moved in straight
+# segments between the path's waypoints, so the ground it sweeps is the union over segments
+# of the convex hull of its two end rectangles. The planner's stated width tolerance (1 cm,
+# issue 16: a cell up to 1 cm higher than k swaths still gets k lanes) is granted: F is swept
+# 1 cm wider.
+
+WIDTH_TOL_M = 0.01  # issue 16: "widths measured with a tolerance (e.g. 1 cm)"
+
+
+def swept(plan: SurveyPlan) -> shapely.Geometry:
+    """Ground swept by F's rectangle (1 cm wider) along the plan's path (ENU)."""
+    h = math.radians(plan.heading_deg)
+    along = np.array([math.sin(h), math.cos(h)]) * plan.depth_m / 2.0
+    across = np.array([math.cos(h), -math.sin(h)]) * (plan.swath_width_m + WIDTH_TOL_M) / 2.0
+
+    def rect(c: np.ndarray) -> list[np.ndarray]:
+        return [c - along - across, c - along + across, c + along + across, c + along - across]
+
+    path = plan.path_m[:, :2]
+    pieces = [Polygon(rect(path[0]))]
+    pieces += [MultiPoint(rect(a) + rect(b)).convex_hull for a, b in itertools.pairwise(path)]
+    return shapely.union_all(pieces)
+
+
+def ground_of(task: SurveyTask) -> shapely.Geometry:
+    """The field minus the exclusions, which the planner states it keeps 0.5 m clear of (its
+    keep-out margin plus F's centre clearance), corners mitred and bevelled at 0.75 m."""
+    ground = Polygon(task.field_m)
+    if task.exclusions_m:
+        zones = shapely.union_all([Polygon(z) for z in task.exclusions_m])
+        ground = ground.difference(zones.buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M,
+                                                join_style="mitre", mitre_limit=1.5))
+    return ground
+
+
+def unswept_fraction(plan: SurveyPlan, task: SurveyTask) -> float:
+    ground = ground_of(task)
+    return float(ground.difference(swept(plan)).area / ground.area)

@@ -4,12 +4,16 @@
 - An obstacle whose top is at least OVERFLY_CLEARANCE_M below the survey altitude (both above
   the mission origin's ground) is flown over: it is not a keep-out at all and costs nothing.
   Taller obstacles are kept out of by their ``inflate`` distance.
-- A keep-out that is small (grown by the planner's margins, its bounding box's diagonal at
-  most one team swath) and inside the field (not on its edge) costs a local detour: lanes
-  are laid as if it were not there, and a lane that crosses it leaves the lane, passes it at
-  the grown distance (the shortest way round inside the field) and rejoins (`planner`);
-  ground beside it that the detour does not sweep gets a patch lane from the coverage check.
-  Larger keep-outs, and those on the edge, split the field into cells.
+- A keep-out inside the field (not on its edge) costs a local detour or a split of the field
+  into cells round it, whichever plan is faster (`HoleRule`): with a detour, lanes are laid
+  as if it were not there, and a lane that crosses it leaves the lane, passes it at the
+  grown distance (the shortest way round inside the field) and rejoins (`planner`); ground
+  beside it that the detour does not sweep gets a patch lane from the coverage check. The
+  planner builds the plan that detours round the small keep-outs (grown by the planner's
+  margins, bounding box diagonal at most one team swath) and splits round the larger ones,
+  the plan that detours round all and the one that splits round all, and keeps the fastest
+  gap-free one (the criterion of the auto heading). Keep-outs on the field's edge always
+  split the field.
 
 ENU metres, shapely geometries.
 """
@@ -17,6 +21,7 @@ ENU metres, shapely geometries.
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 from shapely.affinity import rotate
@@ -67,19 +72,29 @@ def grown_keep_out(task: SurveyTask, margin_m: float) -> BaseGeometry:
     return keep_out(task).buffer(margin_m, join_style="mitre", mitre_limit=1.5)
 
 
-def fill_small_holes(region: BaseGeometry, width_m: float) -> tuple[BaseGeometry, BaseGeometry]:
-    """(region with its small holes filled, those holes): a hole (a keep-out inside the
-    field, grown by the planner's margins) is small when its bounding box's diagonal is at
-    most ``width_m`` (the team's swath): lanes then cross it with a detour instead of the
-    field being split round it. Holes on the field's edge are notches, not holes: they
-    always split."""
+#: How a plan treats the keep-outs inside the field (holes of the ground its lanes cover):
+#: "size" detours round the small ones (bounding box diagonal at most one swath) and splits
+#: the field round the others; "detour" detours round every one; "split" splits round every
+#: one. The planner builds each distinct choice and keeps the fastest (`planner`).
+HoleRule = Literal["size", "detour", "split"]
+HOLE_RULES: tuple[HoleRule, ...] = ("size", "detour", "split")
+
+
+def fill_holes(region: BaseGeometry, width_m: float,
+               rule: HoleRule = "size") -> tuple[BaseGeometry, BaseGeometry]:
+    """(region with the holes ``rule`` detours round filled, those holes): lanes then cross
+    a filled hole (a keep-out inside the field, grown by the planner's margins) with a detour
+    instead of the field being split round it. ``width_m``: the team's swath, what "small"
+    means for the "size" rule. Holes on the field's edge are notches, not holes: they always
+    split."""
     filled: list[Polygon] = []
     holes: list[Polygon] = []
     for poly in polygons_of(region):
         keep = []
         for ring in poly.interiors:
             x0, y0, x1, y1 = ring.bounds
-            if float(np.hypot(x1 - x0, y1 - y0)) <= width_m:
+            small = float(np.hypot(x1 - x0, y1 - y0)) <= width_m
+            if rule == "detour" or (rule == "size" and small):
                 holes.append(Polygon(ring))
             else:
                 keep.append(ring)
@@ -89,5 +104,11 @@ def fill_small_holes(region: BaseGeometry, width_m: float) -> tuple[BaseGeometry
     return region_of(unary_union(filled)), unary_union(holes)
 
 
-__all__ = ["OVERFLY_CLEARANCE_M", "fill_small_holes", "flown_over", "grown_keep_out",
-           "keep_out"]
+def fill_small_holes(region: BaseGeometry, width_m: float) -> tuple[BaseGeometry, BaseGeometry]:
+    """`fill_holes` by the "size" rule: the holes whose bounding box's diagonal is at most
+    ``width_m`` (the team's swath) filled."""
+    return fill_holes(region, width_m, "size")
+
+
+__all__ = ["HOLE_RULES", "OVERFLY_CLEARANCE_M", "HoleRule", "fill_holes", "fill_small_holes",
+           "flown_over", "grown_keep_out", "keep_out"]

@@ -97,6 +97,8 @@ def plan_geojson(mission: Mission, plan: SurveyPlan) -> dict[str, Any]:
         "planned_vertices": plan.boundary_vertices[1],
         "simplify_tolerance_m": SIMPLIFY_TOL_M,
         "duration_s": round(plan.duration_s, 3),
+        "detour_count": plan.detour_count,
+        "keep_outs_split": plan.holes_split,
     }
     return {"type": "FeatureCollection", "properties": props, "features": features}
 
@@ -108,6 +110,17 @@ def _coverage_words(plan: SurveyPlan) -> str:
     share = plan.uncovered_m2 / max(plan.target.area, 1e-9)
     return (f"{plan.uncovered_m2:.2f} m^2 ({share:.2%}) left unswept: a keep-out hides it "
             "from every lane F's centre may fly")
+
+
+def _keep_out_words(plan: SurveyPlan) -> list[str]:
+    """A line on the keep-outs inside the field, if any: detoured round or split round,
+    whichever plan flies faster (`keep_outs.HoleRule`)."""
+    if plan.detour_count == 0 and plan.holes_split == 0:
+        return []
+    detours = f"{plan.detour_count} detour{'s' if plan.detour_count != 1 else ''}"
+    return [f"  keep-outs         {detours} on the lanes, the field split round "
+            f"{plan.holes_split} keep-out{'s' if plan.holes_split != 1 else ''} inside it "
+            "(whichever flies faster)"]
 
 
 def _simplified_words(plan: SurveyPlan) -> list[str]:
@@ -137,6 +150,7 @@ def summary_lines(mission: Mission, plan: SurveyPlan) -> list[str]:
         f"{plan.swath_length_m:.1f} m of lanes",
         f"  path length       {plan.path_length_m:.1f} m at {task.speed_m_s:g} m/s",
         f"  coverage          {_coverage_words(plan)}",
+        *_keep_out_words(plan),
         *_simplified_words(plan),
         f"  duration          {plan.duration_s:.0f} s ({plan.duration_s / 60:.1f} min)",
         f"  energy / vehicle  {energy.energy_wh:.1f} Wh of a {energy.battery_wh:g} Wh pack "

@@ -15,7 +15,9 @@ is clipped to the field minus the keep-outs, so no vehicle leaves the allowed gr
 Coverage is a constraint (issue 16): every plan is checked exactly (`sweep_check`: the
 target minus the ground F sweeps along the whole path, shapely); what a keep-out hides from
 a lane gets a patch lane, and `auto` picks the fastest gap-free plan over its candidate
-headings. `SurveyPlan.uncovered_m2` says what is still missed.
+headings. `SurveyPlan.uncovered_m2` says what is still missed. Keep-outs inside the field
+are detoured round or split round, whichever plan is faster by the same criterion
+(`keep_outs.HoleRule`): the field is split only where that shortens the plan.
 
 The ground swept by F(t) is inside what the cameras see (cells are w/n x depth, the
 footprint is at least that), so the planner's coverage arguments are made with F(t) alone.
@@ -52,7 +54,7 @@ from gcs_swarm.survey.cells import (
 )
 from gcs_swarm.survey.clipped import ClippedPath
 from gcs_swarm.survey.detail import SIMPLIFY_TOL_M, covering, inside, vertex_count
-from gcs_swarm.survey.keep_outs import fill_small_holes, grown_keep_out
+from gcs_swarm.survey.keep_outs import HOLE_RULES, HoleRule, fill_holes, grown_keep_out
 from gcs_swarm.survey.routing import Router
 from gcs_swarm.survey.sweep_check import (
     GAP_FRACTION,
@@ -105,8 +107,14 @@ class SurveyPlan:
     #: the target's vertices, and those of the outline the lanes were laid over (fewer when
     #: a detailed boundary was simplified, `detail`)
     boundary_vertices: tuple[int, int] = (0, 0)
-    #: detours round small keep-outs (a lane in k + 1 pieces has k); ``lanes`` lists pieces
+    #: detours round keep-outs inside the field (a lane in k + 1 pieces has k); ``lanes``
+    #: lists pieces
     detour_count: int = 0
+    #: how the keep-outs inside the field were treated (`keep_outs.HoleRule`: the fastest of
+    #: detouring round the small ones and splitting round the others, round all, or none)
+    hole_rule: HoleRule = "size"
+    #: keep-outs inside the field the field was split round (the others are detoured round)
+    holes_split: int = 0
 
     @property
     def gap_free(self) -> bool:
@@ -300,11 +308,45 @@ def _lanes_by_cell(target: BaseGeometry, frame: TrackFrame, width: float, depth:
             if lanes]
 
 
+def _hole_grounds(target: BaseGeometry, width_m: float) -> dict[HoleRule, BaseGeometry]:
+    """Per distinct `HoleRule`: the ground lanes are laid over (`fill_holes`). Rules that
+    fill the same holes are one entry (the first in HOLE_RULES); a field without keep-outs
+    inside has only "size"."""
+    out: dict[HoleRule, BaseGeometry] = {}
+    seen: set[int] = set()
+    for rule in HOLE_RULES:
+        ground, _ = fill_holes(covering(target), width_m, rule)
+        left = sum(len(p.interiors) for p in polygons_of(ground))
+        if left not in seen:  # the rules' filled sets are nested: the count tells them apart
+            seen.add(left)
+            out[rule] = ground
+    return out
+
+
+def _build_best(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg: float,
+                start_near_m: FloatArray | None, start_s: float, prefix_m: FloatArray | None,
+                router: Router, holes: HoleRule | None = None) -> SurveyPlan:
+    """The best plan (`_rank`) along ``heading_deg`` over the distinct `HoleRule` choices
+    (only ``holes`` if given): split the field round a keep-out inside it only where that
+    beats the detour."""
+    best: SurveyPlan | None = None
+    rules = [holes] if holes is not None else list(
+        _hole_grounds(target, swath_width_m(task, n_vehicles)))
+    for rule in rules:
+        plan = _build(task, target, n_vehicles, heading_deg, start_near_m, start_s, prefix_m,
+                      router, None, rule)
+        if best is None or _rank(plan) < _rank(best):
+            best = plan
+    assert best is not None
+    return best
+
+
 def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg: float,
            start_near_m: FloatArray | None, start_s: float, prefix_m: FloatArray | None,
-           router: Router, cells_track: list[Cell] | None = None) -> SurveyPlan:
-    """The plan along ``heading_deg``; ``cells_track``: the target's `decompose` along it,
-    when the caller has it already.
+           router: Router, cells_track: list[Cell] | None = None,
+           rule: HoleRule = "size") -> SurveyPlan:
+    """The plan along ``heading_deg`` treating keep-outs inside the field by ``rule``;
+    ``cells_track``: the lanes' ground's `decompose` along it, when the caller has it.
 
     Coverage is checked exactly (`sweep_check.uncovered`: the target minus the ground F
     sweeps along the whole path); what the lanes miss (a strip's end a keep-out hides from
@@ -316,9 +358,9 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
     depth = task.footprint_width_m / 2.0
     centre_area = _lane_area(task, width, depth).buffer(1e-6)
     shapely.prepare(centre_area)
-    # lanes over a detailed outline's simplification (`detail`), small keep-outs filled in:
-    # lanes cross them with a detour (`keep_outs`)
-    ground, small = fill_small_holes(covering(target), width)
+    # lanes over a detailed outline's simplification (`detail`), the keep-outs the rule
+    # detours round filled in: lanes cross them with a detour (`keep_outs`)
+    ground, small = fill_holes(covering(target), width, rule)
     # (the centre keeps out of a mitred growth of the same keep-outs: grown alike)
     clear_of_large = centre_area if small.is_empty else centre_area.union(
         small.buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M, join_style="mitre"))
@@ -370,6 +412,8 @@ def _build(task: SurveyTask, target: BaseGeometry, n_vehicles: int, heading_deg:
         target=target,
         uncovered_m2=float(gap.area),
         boundary_vertices=(vertex_count(target), vertex_count(covering(target))),
+        hole_rule=rule,
+        holes_split=sum(len(p.interiors) for p in polygons_of(ground)),
     )
 
 
@@ -430,43 +474,52 @@ def best_heading_deg(task: SurveyTask, n_vehicles: int, target: BaseGeometry,
 
 
 def _rank(plan: SurveyPlan) -> tuple[bool, float, int, float]:
-    """Gap-free first, then the least flight time, the fewest turns, the shortest path."""
+    """Gap-free first, then the least flight time, the fewest turns, the shortest path (the
+    auto heading's criterion, and the detour-or-split choice's)."""
     return (not plan.gap_free, round(plan.duration_s, 6), plan.turn_count,
             round(plan.path_length_m, 6))
 
 
 def _auto_plan(task: SurveyTask, n_vehicles: int, target: BaseGeometry, router: Router,
-               start_near_m: FloatArray | None, start_s: float) -> SurveyPlan:
-    """The gap-free plan of least flight time over `candidate_headings_deg`.
+               start_near_m: FloatArray | None, start_s: float,
+               holes: HoleRule | None = None) -> SurveyPlan:
+    """The gap-free plan of least flight time over `candidate_headings_deg` and the distinct
+    detour-or-split choices (`HoleRule`; ``holes``: that choice only).
 
-    Every candidate gets a lower bound of its flight time (`_least_time_s`, from the sweep
-    `tally_lanes`, or `decompose` where the sweep is not sure); candidates are then built
-    in the order of their bounds until the next bound is no better than the best gap-free
-    plan found (then the winner is the fastest of all candidates: on plain fields, where the
-    bound is close) or _MAX_BUILDS are built (irregular fields, where transits between
-    cells make the bound loose: the fastest of the most promising). Should none be
-    gap-free (keep-outs that hide ground from every heading), the plan that misses least
-    wins.
+    Every candidate (heading, choice) gets a lower bound of its flight time (`_least_time_s`,
+    from the sweep `tally_lanes` of the ground that choice lays lanes over, or `decompose`
+    where the sweep is not sure); candidates are then built in the order of their bounds
+    until the next bound is no better than the best gap-free plan found (then the winner is
+    the fastest of all candidates: on plain fields, where the bound is close) or _MAX_BUILDS
+    are built (irregular fields, where transits between cells make the bound loose: the
+    fastest of the most promising). Should none be gap-free (keep-outs that hide ground from
+    every heading), the plan that misses least wins.
     """
     width = swath_width_m(task, n_vehicles)
     depth = task.footprint_width_m / 2.0
-    cells: dict[float, list[Cell]] = {}  # heading -> decompose, shared with _build
-    bounds: dict[float, float] = {}
-    ground, _ = fill_small_holes(covering(target), width)  # as `_build` lays the lanes
-    for h in candidate_headings_deg(ground):
-        tally = tally_lanes(TrackFrame(h).to_track(ground), width, depth)
-        if tally.sure:
-            bounds[h] = _least_time_s(tally.lane_lengths_m, tally.turn_spacings_m, task)
-        else:
-            cells[h] = decompose(TrackFrame(h).to_track(ground))
-            bounds[h] = _exact_bound(cells[h], width, depth, task)
+    grounds = _hole_grounds(target, width)  # as `_build` lays the lanes, per choice
+    if holes is not None:
+        grounds = {holes: fill_holes(covering(target), width, holes)[0]}
+    cells: dict[tuple[float, HoleRule], list[Cell]] = {}  # decompose, shared with _build
+    bounds: dict[tuple[float, HoleRule], float] = {}
+    order = {rule: k for k, rule in enumerate(HOLE_RULES)}
+    for h in candidate_headings_deg(next(iter(grounds.values()))):
+        for rule, ground in grounds.items():
+            tally = tally_lanes(TrackFrame(h).to_track(ground), width, depth)
+            if tally.sure:
+                bounds[h, rule] = _least_time_s(tally.lane_lengths_m, tally.turn_spacings_m,
+                                                task)
+            else:
+                cut = cells[h, rule] = decompose(TrackFrame(h).to_track(ground))
+                bounds[h, rule] = _exact_bound(cut, width, depth, task)
     best: SurveyPlan | None = None
-    for built, h in enumerate(sorted(bounds, key=lambda k: (bounds[k], k))):
+    ranked = sorted(bounds, key=lambda k: (bounds[k], k[0], order[k[1]]))
+    for built, (h, rule) in enumerate(ranked):
         if built >= _MAX_BUILDS or (best is not None and best.gap_free
-                                    and bounds[h] >= best.duration_s - 1e-6):
+                                    and bounds[h, rule] >= best.duration_s - 1e-6):
             break
         plan = _build(task, target, n_vehicles, h, start_near_m, start_s, None, router,
-                      cells.get(h))
+                      cells.get((h, rule)), rule)
         if best is None or _rank(plan) < _rank(best):
             best = plan
     assert best is not None
@@ -474,11 +527,14 @@ def _auto_plan(task: SurveyTask, n_vehicles: int, target: BaseGeometry, router: 
 
 
 def plan_survey(task: SurveyTask, n_vehicles: int, *,
-                start_near_m: ArrayLike | None = None, start_s: float = 0.0) -> SurveyPlan:
+                start_near_m: ArrayLike | None = None, start_s: float = 0.0,
+                holes: HoleRule | None = None) -> SurveyPlan:
     """Plan the whole survey for ``n_vehicles``: lanes, F(0) and its motion from ``start_s``.
 
     ``start_near_m`` (ENU, e.g. the team's take-off centroid) picks the starting lane end;
-    without it the survey starts at the first lane's low along-track end.
+    without it the survey starts at the first lane's low along-track end. ``holes``: how to
+    treat keep-outs inside the field (`keep_outs.HoleRule`); default the fastest plan of
+    the distinct choices (the field is split round a keep-out only where that is faster).
     """
     if n_vehicles < 1:
         raise ValueError(f"a survey needs at least one vehicle, got {n_vehicles}")
@@ -486,8 +542,9 @@ def plan_survey(task: SurveyTask, n_vehicles: int, *,
     router = Router(inside(transit_region(task)))
     near = None if start_near_m is None else np.asarray(start_near_m, dtype=float)
     if task.lane_heading_deg is None:  # the winner is built already, with these arguments
-        return _auto_plan(task, n_vehicles, target, router, near, start_s)
-    return _build(task, target, n_vehicles, task.lane_heading_deg, near, start_s, None, router)
+        return _auto_plan(task, n_vehicles, target, router, near, start_s, holes)
+    return _build_best(task, target, n_vehicles, task.lane_heading_deg, near, start_s, None,
+                       router, holes=holes)
 
 
 _Segment = tuple[FloatArray, FloatArray, float, TrapezoidProfile]
@@ -545,8 +602,8 @@ def replan_remaining(plan: SurveyPlan, progress_s: float, n_remaining: int) -> S
     remaining = region_of(rest.intersection(plan.target)) if polygons_of(rest) else rest
     here = centre_at(plan, progress_s)[:2]
     router = Router(inside(transit_region(plan.task)))
-    return _build(plan.task, remaining, n_remaining, plan.heading_deg, here, progress_s, here,
-                  router)
+    return _build_best(plan.task, remaining, n_remaining, plan.heading_deg, here, progress_s,
+                       here, router)
 
 
 def lane_coverage(plan: SurveyPlan) -> BaseGeometry:

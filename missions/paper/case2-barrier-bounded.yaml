@@ -43,7 +43,7 @@
 #                            commanded to hold while `fly` streams setpoints; auto (default):
 #                            a survey's lane heading, north otherwise. The square camera
 #                            footprint of the coverage figures turns with it.
-# task:                      exactly one of barrier, sweep, path
+# task:                      exactly one of barrier, sweep, path, survey
 #   barrier:
 #     polygon: [[x, y, z], ...]  >= 3 distinct vertices of a planar, non-self-intersecting
 #                            polygon (convex or not): the static region B (eq. 12)
@@ -66,6 +66,31 @@
 #     speed: 1.0             g0 (m/s, > 0), condition 26 as for sweep
 #     max_accel: 0.5         m/s^2 (> 0, default 1) at turns
 #     field: [[x, y, z], ...]  optional ground polygon the sweep must cover
+#   survey:                  a ground field swept by F(t) along planned lanes (examples:
+#                            missions/examples/; the planner: README, Field surveys)
+#     field: [[lat, lon], ...]   the field ([x, y] m with frame: local), or {polygon: ..}
+#                            or {file: f.geojson|.kml|.kmz|.plan, name: .., role: ..}
+#     exclusions: [..]       optional zones never flown over (each as field)
+#     obstacles:             optional: {at: [lat, lon], height: 8, inflate: 2} or
+#                            {polygon: [..], height: 8, inflate: 2}; height m above ground
+#                            (> 0), inflate m kept clear round it (default 2). An obstacle
+#                            whose top is 3 m or more below the altitude is flown over (no
+#                            cost); a taller one, and every exclusion, is a keep-out. A
+#                            keep-out inside the field costs a detour on each lane that
+#                            crosses it or a split of the field into cells round it, whichever
+#                            plan flies faster (the field is split only where that shortens
+#                            the plan; `plan` reports the detours); one on the field's edge
+#                            splits it.
+#     altitude: 12           m above ground (> 0, <= ceiling); or gsd: cm/px with a sensor
+#     ground_alt: 488        optional m AMSL of the field (default the origin's altitude)
+#     camera: {footprint: 27}  m, or {sensor_width: mm, focal_length: mm, image_width: px}
+#     side_overlap: 0.2      0..0.9 (default 0.2); a lane is count x footprint x (1 - it)
+#     heading: auto          lane compass heading (deg, 0 <= h < 360) or auto (default): the
+#                            gap-free plan of least flight time
+#     speed: 1.5             g0 (m/s, > 0, <= vehicles.max_speed)
+#     headland: 0            m left out along the field's edge (>= 0, default 0)
+#     max_accel: 0.5         m/s^2 (> 0, default 0.5) at turns
+#     ceiling: 120           m above ground, the legal limit (default 120)
 # end_action: land           land | rtl | hold (default land)
 # failures:                  optional simulated failures
 #   - {vehicle: 3, kill_at: 21.0}   vehicle = MAVLink system id, 1..count (1-based; vehicle 1

@@ -11,27 +11,20 @@ than k swaths still gets k lanes) is granted: F is swept 1 cm wider.
 
 from __future__ import annotations
 
-import itertools
-import math
-
 import numpy as np
 import pytest
-import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from shapely.geometry import MultiPoint, Polygon
+from shapely.geometry import Polygon
+from survey_checks import ground_of, unswept_fraction  # the exact sweep check, not the planner's
 
 from gcs_swarm.mission.domain import SurveyTask
 from gcs_swarm.survey.planner import (
-    CENTRE_CLEARANCE_M,
-    KEEP_OUT_MARGIN_M,
-    SurveyPlan,
     candidate_headings_deg,
     plan_survey,
     target_region,
 )
 
-WIDTH_TOL_M = 0.01  # issue 16: "widths measured with a tolerance (e.g. 1 cm)"
 GAP_FRACTION = 1e-6  # issue 16 acceptance: covered "to 1e-6 of its area"
 
 
@@ -40,37 +33,6 @@ def survey(field, footprint_m, overlap=0.0, **kw) -> SurveyTask:
     kw.setdefault("speed_m_s", 1.0)
     return SurveyTask(field_m=np.array(field, float), footprint_width_m=footprint_m,
                       side_overlap=overlap, **kw)
-
-
-def swept(plan: SurveyPlan) -> shapely.Geometry:
-    """Ground swept by F's rectangle (1 cm wider) along the plan's path (ENU)."""
-    h = math.radians(plan.heading_deg)
-    along = np.array([math.sin(h), math.cos(h)]) * plan.depth_m / 2.0
-    across = np.array([math.cos(h), -math.sin(h)]) * (plan.swath_width_m + WIDTH_TOL_M) / 2.0
-
-    def rect(c: np.ndarray) -> list[np.ndarray]:
-        return [c - along - across, c - along + across, c + along + across, c + along - across]
-
-    path = plan.path_m[:, :2]
-    pieces = [Polygon(rect(path[0]))]
-    pieces += [MultiPoint(rect(a) + rect(b)).convex_hull for a, b in itertools.pairwise(path)]
-    return shapely.union_all(pieces)
-
-
-def ground_of(task: SurveyTask) -> shapely.Geometry:
-    """The field minus the exclusions, which the planner states it keeps 0.5 m clear of (its
-    keep-out margin plus F's centre clearance), corners mitred and bevelled at 0.75 m."""
-    ground = Polygon(task.field_m)
-    if task.exclusions_m:
-        zones = shapely.union_all([Polygon(z) for z in task.exclusions_m])
-        ground = ground.difference(zones.buffer(KEEP_OUT_MARGIN_M + CENTRE_CLEARANCE_M,
-                                                join_style="mitre", mitre_limit=1.5))
-    return ground
-
-
-def unswept_fraction(plan: SurveyPlan, task: SurveyTask) -> float:
-    ground = ground_of(task)
-    return float(ground.difference(swept(plan)).area / ground.area)
 
 
 RECT_150_100 = [[0, 0], [150, 0], [150, 100], [0, 100]]

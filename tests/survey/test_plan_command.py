@@ -72,6 +72,32 @@ def test_plan_writes_png_geojson_and_summary(tmp_path: Path, origin: Origin | No
     text = console.export_text()
     for word in ("field area", "lanes", "path length", "duration", "Wh of a 74 Wh pack"):
         assert word in text
+    # the lanes pass beside the pond: no detour, no split, and no keep-outs line
+    plan = plan_for_mission(survey_mission(origin))
+    assert (props["detour_count"], props["keep_outs_split"]) == (plan.detour_count,
+                                                                  plan.holes_split) == (0, 0)
+    assert "keep-outs" not in text
+
+
+@pytest.mark.parametrize(("zone", "words"), [
+    # (test_keep_outs: a 40 x 30 m zone is detoured round, an 80 x 80 m one split round)
+    (np.array([[80, 35], [120, 35], [120, 65], [80, 65]], float),
+     "keep-outs         1 detour on the lanes, the field split round 0 keep-outs inside it"),
+    (np.array([[10, 10], [90, 10], [90, 90], [10, 90]], float),
+     "keep-outs         0 detours on the lanes, the field split round 1 keep-out inside it"),
+])
+def test_the_summary_says_how_the_keep_outs_inside_the_field_were_passed(
+        tmp_path: Path, zone: np.ndarray, words: str) -> None:
+    x1 = 200.0 if zone[0, 0] == 80 else 100.0
+    task = SurveyTask(field_m=np.array([[0, 0], [x1, 0], [x1, 100], [0, 100]], float),
+                      altitude_m=12.0, footprint_width_m=20.0 / 3, side_overlap=0.0,
+                      speed_m_s=3.0, exclusions_m=(zone,), lane_heading_deg=90.0)
+    console = Console(record=True, width=200)
+    assert plan_mission(survey_mission(None, task), str(tmp_path), console) == 0
+    assert words in console.export_text()
+    props = json.loads((tmp_path / "plan.geojson").read_text())["properties"]
+    assert (props["detour_count"], props["keep_outs_split"]) == (
+        (1, 0) if "1 detour" in words else (0, 1))
 
 
 def test_plan_rejects_a_non_survey_task(tmp_path: Path) -> None:
