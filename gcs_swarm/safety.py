@@ -14,6 +14,10 @@ u_max last, so the final command never exceeds u_max whatever the other stages d
 - Geofence (box or cylinder): the velocity component towards a wall is limited to
   ``gain_1_s * distance_to_wall``, so a vehicle brakes smoothly to the wall and one outside it
   is pushed back in.
+- Keep-outs (a survey's exclusion zones and the inflated outlines of obstacles it does not fly
+  over): the horizontal component towards the nearest keep-out point is limited the same
+  way, so a vehicle lagging its centroid slides round a keep-out instead of cutting across
+  it, and one inside is pushed out.
 """
 
 from __future__ import annotations
@@ -22,12 +26,15 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
+from shapely.geometry.base import BaseGeometry
 
 from gcs_swarm.coverage.control import clamp_speed, scatter_add
 from gcs_swarm.coverage.motion import RegionMotion
-from gcs_swarm.mission.domain import Mission
+from gcs_swarm.mission.domain import Mission, SurveyTask
+from gcs_swarm.survey.keep_outs import keep_out
 
 FloatArray = NDArray[np.float64]
 
@@ -97,6 +104,41 @@ class CylinderFence:
 
 
 Geofence = BoxFence | CylinderFence
+
+
+@dataclass(frozen=True)
+class KeepOutFence:
+    """Ground no vehicle may fly over, at any altitude: ``zones`` (shapely, ENU x, y m)."""
+
+    zones: BaseGeometry
+
+    def __post_init__(self) -> None:
+        shapely.prepare(self.zones)
+
+    def limit_velocity(self, pos_m: FloatArray, vel_m_s: FloatArray, gain_1_s: float
+                       ) -> FloatArray:
+        """Each velocity (N, 3) m/s with its horizontal component towards the nearest
+        keep-out point at most ``gain_1_s`` x the distance to it (a vehicle inside must
+        leave at least that fast towards the nearest edge)."""
+        out = np.array(vel_m_s, dtype=float)
+        if self.zones.is_empty or len(out) == 0:
+            return out
+        xy = np.asarray(pos_m, dtype=float)[:, :2]
+        pts = shapely.points(xy)
+        inside = shapely.contains_xy(self.zones, xy[:, 0], xy[:, 1])
+        edge = np.where(inside, shapely.shortest_line(self.zones.boundary, pts),
+                        shapely.shortest_line(self.zones, pts))
+        # shortest_line runs from the keep-out (its first point) to the vehicle
+        nearest = shapely.get_coordinates(shapely.get_point(edge, 0))
+        away = xy - nearest
+        dist = np.linalg.norm(away, axis=1)
+        ok = dist > 0.0  # on the edge itself: no direction; the next tick has one
+        into = np.zeros_like(away)  # unit, pointing into the keep-out at the nearest point
+        into[ok] = np.where(inside[ok, None], away[ok], -away[ok]) / dist[ok, None]
+        signed = np.where(inside, -dist, dist)
+        excess = np.einsum("ij,ij->i", out[:, :2], into) - gain_1_s * signed
+        out[:, :2] -= np.maximum(excess, 0.0)[:, None] * into
+        return out
 
 
 #: Braking model of the separation guard: a vehicle follows a new velocity setpoint after
@@ -234,12 +276,13 @@ class SafetyReport:
 class SafetyLayer:
     """u_max, geofence and separation limits of one mission.
 
-    ``fence`` None: no geofence; ``stop_distance_m`` None: no separation guard (the speed
-    clamp to ``max_speed_m_s`` is always on).
+    ``fence`` None: no geofence; ``keep_out`` None: no keep-outs; ``stop_distance_m`` None:
+    no separation guard (the speed clamp to ``max_speed_m_s`` is always on).
     """
 
     max_speed_m_s: float
     fence: Geofence | None = None
+    keep_out: KeepOutFence | None = None
     stop_distance_m: float | None = 0.5
     fence_gain_1_s: float = 1.0
     _eps: float = field(default=1e-9, repr=False)
@@ -261,11 +304,11 @@ class SafetyLayer:
                                             self.guard_distance_m)
             vel = hold_pair_limits(pos, guarded, vel, sep, self.stop_distance_m,
                                    self.guard_distance_m)
-        fenced = np.empty(0, dtype=np.int64)
-        if self.fence is not None:
-            before = vel
-            vel = self.fence.limit_velocity(pos, vel, self.fence_gain_1_s)
-            fenced = np.flatnonzero(np.any(np.abs(vel - before) > self._eps, axis=1))
+        before = vel
+        for fence in (self.fence, self.keep_out):
+            if fence is not None:
+                vel = fence.limit_velocity(pos, vel, self.fence_gain_1_s)
+        fenced = np.flatnonzero(np.any(np.abs(vel - before) > self._eps, axis=1))
         speed = np.linalg.norm(vel, axis=1)
         clamped = np.flatnonzero(speed > self.max_speed_m_s + self._eps)
         # rows at or below u_max scale by exactly 1 in clamp_speed: skip it when all are
@@ -305,11 +348,15 @@ def mission_fence(mission: Mission, motion: RegionMotion, margin_m: float = FENC
 
 def mission_safety(mission: Mission, motion: RegionMotion) -> SafetyLayer:
     """The safety layer of a mission whose F(t) is ``motion`` (task clock), as `fly` and
-    `simulate` both use it: u_max = vehicles.max_speed, the `mission_fence` box, and a
-    separation guard stopping pairs at SEPARATION_STOP_FACTOR x d_c (eq. 37's
-    repulsion distance, control.repulsion.distance, default 0.5 m)."""
+    `simulate` both use it: u_max = vehicles.max_speed, the `mission_fence` box, a survey's
+    keep-outs (`survey.keep_outs.keep_out`: exclusions and the inflated obstacles it does
+    not fly over), and a separation guard stopping pairs at SEPARATION_STOP_FACTOR x d_c
+    (eq. 37's repulsion distance, control.repulsion.distance, default 0.5 m)."""
+    task = mission.task
+    zones = keep_out(task) if isinstance(task, SurveyTask) else None
     return SafetyLayer(
         max_speed_m_s=mission.vehicles.max_speed_m_s,
         fence=mission_fence(mission, motion),
+        keep_out=None if zones is None or zones.is_empty else KeepOutFence(zones),
         stop_distance_m=SEPARATION_STOP_FACTOR * mission.control.repulsion_distance_m,
     )

@@ -41,10 +41,13 @@ def with_failure(name: str, tmp_path: Path, vehicle: int, kill_at_s: float) -> P
 
 
 def widest_gap_m(task: SurveyTask, sensor_pos_m: np.ndarray, heading_deg: float = 0.0) -> float:
-    """Width (m) of the widest uncovered patch of the field minus exclusions: the diameter
-    of the largest disc of uncovered 0.1 m grid points (0 when everything is seen); the
-    square footprint turned to the compass ``heading_deg``."""
+    """Width (m) of the widest uncovered patch of the field minus its headland and the
+    exclusions: the diameter of the largest disc of uncovered 0.1 m grid points (0 when
+    everything is seen); the square footprint turned to the compass ``heading_deg``. (The
+    headland, ``headland`` m along the field's edge, is ground the mission leaves out.)"""
     ground = shapely.Polygon(task.field_m)
+    if task.headland_m > 0:
+        ground = ground.buffer(-task.headland_m, join_style="mitre")
     for zone in task.exclusions_m:
         ground = ground.difference(shapely.Polygon(zone))
     x0, y0, x1, y1 = ground.bounds

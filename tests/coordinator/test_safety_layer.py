@@ -196,3 +196,31 @@ def test_in_a_crowd_every_pair_limit_holds_at_once_and_nobody_is_sped_up() -> No
     near = d < layer.guard_distance_m
     assert (approach[near] <= allowed[near] + 1e-12).all()  # float round-off of the products
     assert (np.linalg.norm(out, axis=1) <= np.linalg.norm(cmd, axis=1) + 1e-12).all()
+
+
+def test_a_vehicle_lagging_its_target_slides_round_a_keep_out_instead_of_crossing_it() -> None:
+    """A survey's keep-out (here a 2 m disc, as an inflated tree) between a vehicle and the
+    point it is driven to: the layer brakes the approach to the keep-out's edge (gain x
+    distance) and the vehicle passes round it; one inside is pushed straight out."""
+    from shapely.geometry import Point, box
+
+    from gcs_swarm.safety import KeepOutFence
+
+    tree = Point(10.0, 0.2).buffer(2.0)
+    layer = SafetyLayer(max_speed_m_s=3.0, keep_out=KeepOutFence(tree), stop_distance_m=None)
+    pos = np.array([[0.0, 0.0, 6.0]])
+    goal = np.array([20.0, 0.0, 6.0])
+    dt, closest = 0.05, np.inf
+    for _ in range(600):
+        u = 1.0 * (goal - pos)  # the linear law, straight through the tree
+        vel, _ = layer.apply(pos, u)
+        pos = pos + vel * dt
+        closest = min(closest, float(Point(pos[0, :2]).distance(Point(10.0, 0.2))))
+    assert closest >= 2.0 - 1e-6  # never over the keep-out
+    assert np.linalg.norm(pos[0] - goal) < 0.5  # and it gets past it
+    shed = SafetyLayer(max_speed_m_s=3.0, keep_out=KeepOutFence(box(8.0, -2.0, 12.0, 2.0)),
+                       stop_distance_m=None)
+    inside = np.array([[11.5, 0.5, 6.0]])  # 0.5 m inside its east wall
+    vel, report = shed.apply(inside, np.zeros((1, 3)))
+    assert vel[0] == pytest.approx([0.5, 0.0, 0.0], abs=1e-12)  # out east at gain x depth
+    assert list(report.fenced) == [0]
