@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from gcs_swarm.app import run_simulate
 from gcs_swarm.coordinator.loop import ControlLoop
@@ -29,15 +30,32 @@ def _case1(tmp_path: Path, max_speed_m_s: float, duration_s: float = 10.0) -> Pa
     return path
 
 
-def test_simulate_never_exceeds_max_speed(tmp_path) -> None:
-    mission = load_mission(str(_case1(tmp_path, 3.0)))
+REPULSIVE = """control:
+  law: repulsive
+  gains: [3.0, 3.0, 3.0]
+  repulsion: {gains: [1, 1, 1], distance: 0.5}
+  rate_hz: 20
+"""
+
+
+@pytest.mark.parametrize("law", ["linear", "repulsive"])
+def test_simulate_never_exceeds_max_speed(tmp_path, law) -> None:
+    path = _case1(tmp_path, 3.5)
+    if law == "repulsive":  # |K| = 5.2 m/s: eq. 37 alone asks for more than u_max
+        text = path.read_text()
+        start = text.index("control:\n")
+        path.write_text(text[:start] + REPULSIVE + text[text.index("task:", start):])
+    mission = load_mission(str(path))
+    assert mission.control.law == law
     result = simulate(mission)
     speed = np.linalg.norm(result.vel_m_s, axis=2)
-    # the linear law alone asks for ~0.3 x 18 m = 5.4 m/s at the start: the clamp is tested
-    first = control_input(mission.control, result.centroid_m[0], result.pos_m[0],
-                          mission.vehicles.comm_range_m)
-    assert np.linalg.norm(first, axis=1).max() > 3.0
-    assert speed.max() <= 3.0 + 1e-9  # u_max, to float round-off of the row scaling
+    # the laws alone ask for more (linear, at the start: ~0.3 x 18 m = 5.4 m/s; repulsive: up
+    # to |K| = 5.2 m/s far from the barrier): the clamp is tested
+    asked = max(float(np.linalg.norm(control_input(
+        mission.control, result.centroid_m[k], result.pos_m[k], mission.vehicles.comm_range_m),
+        axis=1).max()) for k in range(len(result.t_s)))
+    assert asked > 3.5
+    assert speed.max() <= 3.5 + 1e-9  # u_max, to float round-off of the row scaling
 
 
 def test_a_separation_below_d_c_is_flagged(tmp_path, capsys) -> None:
