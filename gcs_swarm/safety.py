@@ -4,8 +4,10 @@ One model for `fly` and `simulate`: the coordinator's control tick (`coordinator
 the kinematic simulation (`sim.kinematic`) both build the layer of a mission with
 `mission_safety`, so the two fly the same limits with the same parameters.
 
-Order of `SafetyLayer.apply`: minimum-separation guard, geofence, then the speed clamp to
-u_max last, so the final command never exceeds u_max whatever the other stages did.
+Order of `SafetyLayer.apply`: minimum-separation guard, geofence, keep-outs, then the speed
+clamp to u_max last, so the final command never exceeds u_max whatever the other stages did.
+(The fences come after the guard and may turn a velocity back towards a neighbour; they act
+only near a wall or a keep-out.)
 
 - Separation: for each pair closer than the guard distance, each vehicle's velocity component
   *towards* the other is cut to what the pair can still stop from before ``stop_distance_m``,
@@ -268,7 +270,7 @@ class SafetyReport:
     """What the safety layer changed on one tick (indices into the rows it was given)."""
 
     separation_limited: NDArray[np.int64]
-    fenced: NDArray[np.int64]
+    fenced: NDArray[np.int64]  # by the geofence or a keep-out
     speed_clamped: NDArray[np.int64]
 
 
