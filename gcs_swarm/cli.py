@@ -39,6 +39,9 @@ def _positive_float(text: str) -> float:
     return value
 
 
+WEB_DEFAULT = "127.0.0.1:8765"  # `fly --web` without a value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="gcs-swarm", description=__doc__)
     parser.add_argument("--version", action="version", version=f"gcs-swarm {__version__}")
@@ -79,6 +82,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="wall seconds to wait for the end action after Ctrl-C, SIGTERM or "
                           "SIGHUP (default: the end action's timeout at --speed, + 5 s); a "
                           "second Ctrl-C skips the wait")
+    fly.add_argument("--web", nargs="?", const=WEB_DEFAULT, default=None, metavar="[HOST:]PORT",
+                     help=f"serve the live map and the operator's commands in a browser "
+                          f"(default {WEB_DEFAULT}); any host but a loopback one needs the "
+                          "token fly prints")
+    fly.add_argument("--web-tiles", default=None, metavar="URL|none",
+                     help="online map tiles for a geodetic mission, a {z}/{x}/{y} URL template "
+                          "(default OpenStreetMap's, used only when its host answers); none: "
+                          "a plain background")
     return parser
 
 

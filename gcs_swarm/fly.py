@@ -48,9 +48,11 @@ from gcs_swarm.mission.loader import load_mission
 from gcs_swarm.output.run_log import RunLog
 from gcs_swarm.stopping import POLL_S as STOP_POLL_S
 from gcs_swarm.stopping import StopReport, StopSignals, begin_stop, stop_wait_s, supervise
+from gcs_swarm.web import WebError
 
 if TYPE_CHECKING:
     from gcs_swarm.coordinator.view import FlyView
+    from gcs_swarm.web.server import Endpoint, WebServer
 from gcs_swarm.vehicles.simulator import (
     PX4_DEFAULT_ORIGIN,
     BuiltinSimulator,
@@ -106,6 +108,9 @@ class FlyApp:
         #: the next tick; each reply goes to ``on_reply``
         self.commands: queue.SimpleQueue[OperatorCommand] = queue.SimpleQueue()
         self.on_reply: Callable[[CommandReply], None] | None = None
+        #: operator commands from this event loop (the web page), each with the future
+        #: its reply resolves, carried out with the others before the next tick
+        self._requests: list[tuple[OperatorCommand, asyncio.Future[CommandReply]]] = []
 
     def _receiver(self, index: int) -> Callable[[bytes, Hashable], None]:
         def on_bytes(data: bytes, peer: Hashable) -> None:
@@ -189,6 +194,13 @@ class FlyApp:
         self.core.handle_timer(now_s)
         self.flush()
 
+    def request(self, cmd: OperatorCommand) -> asyncio.Future[CommandReply]:
+        """Queue an operator command from this event loop (the web page) for the next tick;
+        the future gets its reply. Cancel it to take the command back before that tick."""
+        fut: asyncio.Future[CommandReply] = asyncio.get_running_loop().create_future()
+        self._requests.append((cmd, fut))
+        return fut
+
     def _operator_commands(self, now_s: float) -> None:
         """Carry out the operator's commands queued since the last tick (their vehicle
         commands leave with this tick's)."""
@@ -196,6 +208,11 @@ class FlyApp:
             reply = self.session.operator_command(now_s, self.commands.get_nowait())
             if self.on_reply is not None:
                 self.on_reply(reply)
+        if self._requests:
+            requests, self._requests = self._requests, []
+            for cmd, fut in requests:
+                if not fut.done():  # (a cancelled one was taken back)
+                    fut.set_result(self.session.operator_command(now_s, cmd))
 
     async def _free(self) -> None:
         """Free-running: tick whenever the clock reaches the core's timer. Between ticks
@@ -399,6 +416,10 @@ class FlyPlan:
     #: where the mission origin comes from when fly decides it (PX4's default for the
     #: built-in simulator); None: the mission's ``origin:``, or a vehicle's home later
     origin_source: str | None = None
+    #: ``--web``: where the live page is served (None: no page); ``--web-tiles``: the online
+    #: tile layer's URL template (None: none)
+    web: Endpoint | None = None
+    web_tiles: str | None = None
 
 
 def parse_speed(value: object) -> float:
@@ -443,7 +464,43 @@ def plan_fly(args: argparse.Namespace, mission: Mission) -> FlyPlan:
     if math.isinf(speed) and not lockstep:
         raise ValueError("--speed max needs a lockstep simulator (the built-in one, or "
                          "--connect to sim-bridge --lockstep with --lockstep)")
-    return FlyPlan(mission, urls, sim, key, speed, out, lockstep, origin_source)
+    web, tiles = _web_options(args)
+    return FlyPlan(mission, urls, sim, key, speed, out, lockstep, origin_source, web, tiles)
+
+
+def _web_options(args: argparse.Namespace) -> tuple[Endpoint | None, str | None]:
+    """``--web`` and ``--web-tiles``: the page's endpoint and tile template; ValueError for
+    bad values."""
+    text = getattr(args, "web", None)
+    if text is None:
+        return None, None
+    from gcs_swarm.web.server import DEFAULT_TILES, parse_endpoint
+
+    tiles = getattr(args, "web_tiles", None)
+    if tiles is None:
+        tiles = DEFAULT_TILES
+    elif tiles.strip().lower() in ("", "none", "off"):
+        tiles = None
+    elif not tiles.startswith(("http://", "https://")) or "{z}" not in tiles:
+        raise ValueError(f"--web-tiles wants an http(s) URL template with {{z}}/{{x}}/{{y}}, "
+                         f"or none; got {tiles!r}")
+    return parse_endpoint(str(text)), tiles
+
+
+async def start_web(plan: FlyPlan, app: FlyApp) -> WebServer:
+    """The live page's server for ``app``'s session (`gcs_swarm.web`), listening; WebError if
+    it cannot. Off loopback it gets a fresh token, printed with its address."""
+    from gcs_swarm.web.feed import SessionFeed
+    from gcs_swarm.web.server import WebServer
+
+    assert plan.web is not None
+    clock = app.clock
+    feed = SessionFeed(app.session, clock.now_s, wall_s=clock.wall_s,
+                       link_quality=app.core.link_quality, submit=app.request)
+    token = WebServer.new_token() if WebServer.needs_token(plan.web) else None
+    server = WebServer(feed, plan.web, token=token, tiles=plan.web_tiles)
+    await server.start()
+    return server
 
 
 def make_clock(plan: FlyPlan, gate: LockstepGate | None) -> Clock:
@@ -562,6 +619,16 @@ def run_fly(args: argparse.Namespace) -> int:
             gc.freeze()
             clock.start()  # before any frame can arrive (frames are stamped with the clock)
             await app.open()  # bind before the vehicles start talking
+            web: WebServer | None = None
+            if plan.web is not None:  # listening before any vehicle flies, or no flight
+                try:
+                    web = await start_web(plan, app)
+                except BaseException:
+                    await app.close()
+                    raise
+                where = "" if web.token is None else " (the token in it is needed off this host)"
+                err.print(f"web view: {escape(web.url)}{where}", highlight=False, soft_wrap=True)
+                run_log_info(f"web view: {web.url}")
             sim = BuiltinSimulator(plan.simulator, plan.out) if plan.simulator else None
             sim_exit: asyncio.Future[int] | None = None
             warm = (asyncio.get_running_loop().run_in_executor(
@@ -590,6 +657,8 @@ def run_fly(args: argparse.Namespace) -> int:
                     code = EXIT_NOT_COMPLETED if run.cancelled() else run.result()
                     return (EXIT_NOT_COMPLETED if report is not None else code), report
             finally:
+                if web is not None:  # the page gets the last state
+                    await web.close()
                 if sim is not None:  # last: the vehicles are down (or the wait ran out)
                     status = await sim.stop()
                     run_log_info(f"built-in simulator stopped (pid {sim.pid}, status {status})")
@@ -602,7 +671,7 @@ def run_fly(args: argparse.Namespace) -> int:
         try:
             try:
                 code, report = asyncio.run(main())
-            except TransportError as exc:
+            except (TransportError, WebError) as exc:
                 return fail(str(exc), EXIT_BAD_INPUT)
             except SimulatorError as exc:
                 code, error = EXIT_NOT_COMPLETED, str(exc)

@@ -101,6 +101,18 @@ class TickRows(Sequence[LogRow]):
     def __len__(self) -> int:
         return self._len
 
+    @property
+    def tick_count(self) -> int:
+        """How many ticks are logged (blocks, not rows)."""
+        return len(self._blocks)
+
+    def ticks_from(self, start: int) -> list[tuple[float, tuple[int, ...], FloatArray,
+                                                  FloatArray]]:
+        """The ticks logged from tick index ``start`` on, oldest first: (task s, system ids,
+        (N, 3) positions m, (N, 3) velocities m/s, read-only); a live reader (the web view)
+        takes only what is new since it last asked."""
+        return self._blocks[max(start, 0):]
+
     def __iter__(self) -> Iterator[LogRow]:
         for t_s, ids, pos, vel in self._blocks:
             for k, sid in enumerate(ids):

@@ -1,0 +1,242 @@
+"""What the live page draws, as JSON-ready dicts built from a running session (no I/O).
+
+Two messages, both in the mission frame (x east, y north, z up, m; the page places them on the
+map, `static/app.js`):
+
+* ``scene(...)``: what changes rarely: the mission's frame and origin, the field outline and
+  its exclusions, a survey's obstacles, F(t)'s planned path (its centre over the task), the
+  coverage grid's geometry. Rebuilt when `scene_key` changes (a survey
+  re-plan).
+* ``state(...)``: the live part, at the stream's rate: phase and times, F(t) now, the latest
+  tick's Voronoi cells and centroids, every vehicle (position, heading, status, trail and the
+  side panel's telemetry), the covered area, the event log's tail.
+
+Everything is read from the session and its fleet as the terminal view reads it
+(`coordinator.view`); nothing here keeps a copy of the vehicles' state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Hashable
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcs_swarm.coordinator.lifecycle import VehicleLifecycle, VehicleState
+from gcs_swarm.coordinator.link_quality import LinkQuality
+from gcs_swarm.coordinator.loop import TickCommand
+from gcs_swarm.coordinator.phases import Phase
+from gcs_swarm.coordinator.session import CoordinatorSession
+from gcs_swarm.geometry.voronoi import partition_swarm
+from gcs_swarm.mission.domain import PathTask, SurveyTask
+from gcs_swarm.vehicles.proxy import VehicleProxy
+
+from .coverage import LiveCoverage
+
+FloatArray = NDArray[np.float64]
+
+PATH_SAMPLES = 200  # F(t) centre samples along the task, for the planned path
+TRAIL_S = 30.0  # task seconds of trail per vehicle
+TRAIL_POINTS = 60  # at most this many points per trail
+LOG_EVENTS = 40  # the event log's last lines sent
+DECIMALS = 3  # mm: far below the page's 0.5 m accuracy
+
+
+def _xy(pts: Any) -> list[list[float]]:
+    """(k, >=2) points as [[x, y], ...] rounded to mm."""
+    a = np.atleast_2d(np.asarray(pts, dtype=float))
+    return np.round(a[:, :2], DECIMALS).tolist()  # type: ignore[no-any-return]
+
+
+def _num(v: float | None, decimals: int = DECIMALS) -> float | None:
+    """A finite float rounded, or None (JSON has no inf or NaN)."""
+    if v is None or not math.isfinite(v):
+        return None
+    return round(float(v), decimals)
+
+
+def scene_key(session: CoordinatorSession) -> Hashable:
+    """Changes whenever ``scene`` would: F(t)'s motion (a survey re-plans it)."""
+    loop = session.loop
+    replans = len(loop.replanner.replans) if loop.replanner is not None else 0
+    return id(loop.motion), loop.motion.end_s, replans, session.fleet.mission_origin
+
+
+def scene(session: CoordinatorSession, coverage: LiveCoverage | None) -> dict[str, Any]:
+    """The rarely changing part (module docstring); the server adds its own part (the tile
+    layer)."""
+    mission = session.mission
+    task = mission.task
+    motion = session.loop.motion
+    field: list[list[float]] | None = None
+    exclusions: list[list[list[float]]] = []
+    obstacles: list[dict[str, Any]] = []
+    if isinstance(task, SurveyTask):
+        field = _xy(task.field_m)
+        exclusions = [_xy(z) for z in task.exclusions_m]
+        obstacles = [{"outline_m": _xy(o.outline_m), "inflate_m": o.inflate_m,
+                      "height_m": o.height_m} for o in task.obstacles]
+    elif isinstance(task, PathTask) and task.field_m is not None:
+        field = _xy(task.field_m)
+    end = motion.end_s if motion.end_s is not None else mission.duration_s
+    times = np.linspace(0.0, max(float(end), 0.0), PATH_SAMPLES)
+    path = np.array([motion.region_at(float(t)).vertices_m.mean(axis=0) for t in times])
+    origin = session.fleet.mission_origin
+    start = np.asarray(mission.vehicles.initial_positions_m, dtype=float)
+    pts = [path[:, :2], start[:, :2], motion.region_at(0.0).vertices_m[:, :2]]
+    if field is not None:
+        pts.append(np.asarray(field))
+    allpts = np.vstack(pts)
+    return {
+        "type": "scene",
+        "mission": mission.name,
+        "frame": mission.frame,
+        "origin": None if origin is None else {
+            "lat_deg": origin.lat_deg, "lon_deg": origin.lon_deg, "alt_m": origin.alt_m},
+        "field_m": field,
+        "exclusions_m": exclusions,
+        "obstacles": obstacles,
+        "path_m": _xy(path),
+        "bounds_m": np.round(np.concatenate([allpts.min(axis=0), allpts.max(axis=0)]),
+                             DECIMALS).tolist(),
+        "coverage_grid": None if coverage is None else coverage.grid_json(),
+        "vehicle_count": mission.vehicles.count,
+    }
+
+
+def cells_of(session: CoordinatorSession, cmd: TickCommand) -> list[dict[str, Any]]:
+    """The Voronoi cells (top view) and centroids of the tick ``cmd`` over F(t) at its time,
+    one per vehicle of the tick."""
+    if not cmd.sys_ids:
+        return []
+    region = session.loop.motion.region_at(cmd.t_s)
+    part = partition_swarm(region, cmd.pos_m, want_cells=True)
+    out = []
+    for k, sid in enumerate(cmd.sys_ids):
+        ring_b = part.cell_vertices_b[k]
+        ring = region.to_world(ring_b) if len(ring_b) else np.zeros((0, 3))
+        out.append({"sys_id": sid, "cell_m": _xy(ring),
+                    "centroid_m": np.round(cmd.centroid_m[k], DECIMALS).tolist()})
+    return out
+
+
+def vehicle_status(plan: VehicleLifecycle | None, lost: bool) -> str:
+    """One word for the marker's colour: waiting (not chosen yet), starting (preflight to
+    the switch into offboard), flying (flown by the control law), lost, out (dropped from
+    the mission), returning (handed to land or RTL), landed."""
+    if plan is None:
+        return "waiting"
+    state = plan.state
+    if lost:
+        return "lost"
+    if state is VehicleState.MEMBER:
+        return "flying"
+    if state is VehicleState.DROPPED:
+        return "out"
+    if state is VehicleState.RETURNED:
+        return "returning"
+    if state is VehicleState.LANDED:
+        return "landed"
+    return "starting"
+
+
+def heading_deg(v: VehicleProxy) -> float | None:
+    """Compass heading (deg clockwise from north) of the vehicle's nose, from its attitude
+    in the mission frame; None before any attitude."""
+    rot = v.rot_enu_flu
+    if rot is None:
+        return None
+    yaw_enu = math.atan2(float(rot[1, 0]), float(rot[0, 0]))  # body x in ENU
+    return (90.0 - math.degrees(yaw_enu)) % 360.0
+
+
+def trails(session: CoordinatorSession, ids: list[int]) -> dict[int, list[list[float]]]:
+    """Each vehicle's positions (top view) over the last TRAIL_S task seconds of the
+    trajectory log, at most TRAIL_POINTS each."""
+    rows = session.stats.rows
+    n = rows.tick_count
+    per_tick_s = 1.0 / max(session.mission.control.rate_hz, 1e-9)
+    window = rows.ticks_from(n - math.ceil(TRAIL_S / per_tick_s) - 1)
+    stride = max(1, len(window) // TRAIL_POINTS)
+    picked = window[::-1][::stride][::-1]  # (the latest tick always in)
+    out: dict[int, list[list[float]]] = {sid: [] for sid in ids}
+    for _t, tick_ids, pos, _vel in picked:
+        for row, sid in enumerate(tick_ids):
+            trail = out.get(sid)
+            if trail is not None:
+                trail.append([round(float(pos[row, 0]), DECIMALS),
+                              round(float(pos[row, 1]), DECIMALS)])
+    return out
+
+
+def state(session: CoordinatorSession, now_s: float, *, link_quality: LinkQuality | None,
+          coverage: LiveCoverage | None, cells: list[dict[str, Any]] | None = None
+          ) -> dict[str, Any]:
+    """The live part at mission time ``now_s`` (module docstring). ``cells``: the latest
+    tick's (`cells_of`), when the caller already has them for this tick."""
+    ph = session.phases
+    fleet = session.fleet
+    length_s = ph.task_length_s
+    task_s = min(ph.task_time_s(now_s), length_s)
+    progress = 1.0 if ph.completed else (
+        min(1.0, task_s / length_s) if ph.phase is Phase.RUN and length_s > 0 else 0.0)
+    cmd = session.stats.last_command
+    if cells is None:
+        cells = cells_of(session, cmd) if cmd is not None else []
+    ids = sorted(set(fleet.vehicles) | set(ph.plans))
+    trail = trails(session, ids)
+    vehicles = []
+    for sid in ids:
+        v = fleet.vehicles.get(sid)
+        plan = ph.plans.get(sid)
+        if v is None:
+            continue
+        pos = v.pos_enu_m
+        vel = v.vel_enu_m_s
+        counts = link_quality.of(sid) if link_quality is not None else None
+        pct = v.battery.remaining_pct
+        vehicles.append({
+            "sys_id": sid,
+            "pos_enu_m": None if pos is None else np.round(pos, DECIMALS).tolist(),
+            "heading_deg": _num(heading_deg(v), 1),
+            "status": vehicle_status(plan, sid in ph.lost_ids),
+            "state": None if plan is None else plan.state.value,
+            "mode": v.mode.value,
+            "armed": v.armed,
+            "in_air": v.in_air,
+            "alt_m": None if pos is None else _num(float(pos[2]), 2),
+            "speed_m_s": None if vel is None else _num(float(np.linalg.norm(vel)), 2),
+            "battery_pct": _num(pct, 0),
+            "link_age_s": _num(v.link_age_s(now_s), 2),
+            "loss_fraction": None if counts is None else _num(counts.loss_fraction, 4),
+            "gps_ok": v.gps_ok,
+            "position_boot_ms": v.position_boot_ms,
+            "warning": None if plan is None else plan.dropped,
+            "trail_m": trail.get(sid, []),
+        })
+    region = session.loop.motion.region_at(ph.task_time_s(now_s)) if ph.run_start_s is not None \
+        else session.loop.motion.region_at(0.0)
+    events = ph.events[-LOG_EVENTS:]
+    return {
+        "type": "state",
+        "t_s": round(now_s, 3),
+        "phase": ph.phase.value,
+        "task_s": round(task_s, 3),
+        "task_length_s": _num(length_s, 1),
+        "progress": round(progress, 4),
+        "paused": ph.paused,
+        "finished": ph.finished,
+        "completed": ph.completed,
+        "region_m": _xy(region.vertices_m),
+        "cells_t_s": None if cmd is None else round(cmd.t_s, 3),
+        "cells": cells,
+        "vehicles": vehicles,
+        "coverage": None if coverage is None else {
+            "version": coverage.version, "covered_m2": round(coverage.covered_m2, 2),
+            "fraction": round(coverage.fraction, 5)},
+        "events_total": len(ph.events),
+        "events": [{"t_s": round(e.t_s, 2), "phase": e.phase.value, "level": e.level,
+                    "text": e.text} for e in events],
+    }
