@@ -33,7 +33,9 @@ import hmac
 import ipaddress
 import json
 import logging
+import math
 import secrets
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -51,6 +53,9 @@ DEFAULT_PORT = 8765
 STREAM_PERIOD_S = 0.2  # mission seconds between states: 5 Hz in the run's own clock
 MAX_PERIOD_WALL_S = 0.1  # at least 10 states per wall second
 MIN_PERIOD_WALL_S = 1.0 / 30.0  # at most 30 (a run at --speed max)
+#: wall seconds between coverage messages (each is the whole grid, up to 8 KiB of bits: the
+#: covered ground grows slowly, the vehicles move fast)
+COVERAGE_PERIOD_WALL_S = 0.5
 #: OpenStreetMap's standard tile layer (its tile usage policy applies)
 DEFAULT_TILES = "https://tile.openstreetmap.org/{z}/{x}/{y}.png"
 TILES_ATTRIBUTION = "&copy; OpenStreetMap contributors"
@@ -158,6 +163,7 @@ class WebServer:
         self._scene_key: object = object()
         self._versions = {"scene": 0, "coverage": -1, "state": 0}
         self._frames: dict[str, str] = {}
+        self._coverage_wall_s = -math.inf  # when the last coverage message was built
         self._runner: web.AppRunner | None = None
         self._tasks: list[asyncio.Task[None]] = []
         self.published = 0  # states built (for tests and the log)
@@ -217,7 +223,7 @@ class WebServer:
                 await t
         self._tasks.clear()
         if self._clients:
-            self._publish()
+            self._publish(final=True)
             with contextlib.suppress(Exception):
                 async with asyncio.timeout(1.0):  # a client that does not read is left
                     for c in list(self._clients):
@@ -244,13 +250,22 @@ class WebServer:
                    MAX_PERIOD_WALL_S)
 
     async def _publish_loop(self) -> None:
+        """Publish on a fixed schedule (each due time one period after the last, so sleeps
+        that overrun do not lower the rate); a loop that fell behind starts afresh."""
+        due = time.monotonic()
         while True:
             if self._clients:
                 self._publish()
-            await asyncio.sleep(self.period_wall_s())
+            period = self.period_wall_s()
+            due += period
+            now = time.monotonic()
+            if due < now - period:
+                due = now
+            await asyncio.sleep(max(due - now, 0.0))
 
-    def _publish(self) -> None:
-        """Build the messages once for every client, and wake them."""
+    def _publish(self, *, final: bool = False) -> None:
+        """Build the messages once for every client, and wake them; ``final``: the last
+        time (the coverage too, however recent the last one)."""
         feed = self.feed
         key = feed.scene_key()
         if key != self._scene_key or "scene" not in self._frames:
@@ -258,10 +273,13 @@ class WebServer:
             self._set_scene()
         self._frames["state"] = json.dumps(feed.state(), separators=(",", ":"))
         self._versions["state"] += 1
-        cov = feed.coverage_message()
-        if cov.get("version") != self._versions["coverage"]:
-            self._versions["coverage"] = int(cov.get("version", 0))
-            self._frames["coverage"] = json.dumps(cov, separators=(",", ":"))
+        now = time.monotonic()
+        if final or now - self._coverage_wall_s >= COVERAGE_PERIOD_WALL_S:
+            cov = feed.coverage_message()
+            if cov.get("version") != self._versions["coverage"]:
+                self._versions["coverage"] = int(cov.get("version", 0))
+                self._frames["coverage"] = json.dumps(cov, separators=(",", ":"))
+                self._coverage_wall_s = now
         self.published += 1
         for c in self._clients:
             c.wake.set()

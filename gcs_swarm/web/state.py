@@ -122,10 +122,11 @@ def cells_of(session: CoordinatorSession, cmd: TickCommand) -> list[dict[str, An
     return out
 
 
-def vehicle_status(plan: VehicleLifecycle | None, lost: bool) -> str:
+def vehicle_status(plan: VehicleLifecycle | None, lost: bool, armed: bool) -> str:
     """One word for the marker's colour: waiting (not chosen yet), starting (preflight to
-    the switch into offboard), flying (flown by the control law), lost, out (dropped from
-    the mission), returning (handed to land or RTL), landed."""
+    the switch into offboard), flying (flown by the control law), returning (the operator's
+    or the end's land or RTL, still armed), landed (disarmed after the mission or out of
+    it), lost (its link), out (dropped from the mission, still armed: see its warning)."""
     if plan is None:
         return "waiting"
     state = plan.state
@@ -133,12 +134,10 @@ def vehicle_status(plan: VehicleLifecycle | None, lost: bool) -> str:
         return "lost"
     if state is VehicleState.MEMBER:
         return "flying"
-    if state is VehicleState.DROPPED:
-        return "out"
-    if state is VehicleState.RETURNED:
-        return "returning"
-    if state is VehicleState.LANDED:
-        return "landed"
+    if state in (VehicleState.DROPPED, VehicleState.RETURNED, VehicleState.LANDED):
+        if not armed:
+            return "landed"
+        return "returning" if plan.released or state is VehicleState.RETURNED else "out"
     return "starting"
 
 
@@ -149,7 +148,7 @@ def heading_deg(v: VehicleProxy) -> float | None:
     if rot is None:
         return None
     yaw_enu = math.atan2(float(rot[1, 0]), float(rot[0, 0]))  # body x in ENU
-    return (90.0 - math.degrees(yaw_enu)) % 360.0
+    return round(90.0 - math.degrees(yaw_enu), 1) % 360.0  # (359.99 is 0.0, not 360.0)
 
 
 def trails(session: CoordinatorSession, ids: list[int]) -> dict[int, list[list[float]]]:
@@ -201,7 +200,7 @@ def state(session: CoordinatorSession, now_s: float, *, link_quality: LinkQualit
             "sys_id": sid,
             "pos_enu_m": None if pos is None else np.round(pos, DECIMALS).tolist(),
             "heading_deg": _num(heading_deg(v), 1),
-            "status": vehicle_status(plan, sid in ph.lost_ids),
+            "status": vehicle_status(plan, sid in ph.lost_ids, v.armed),
             "state": None if plan is None else plan.state.value,
             "mode": v.mode.value,
             "armed": v.armed,

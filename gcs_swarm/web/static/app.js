@@ -92,7 +92,7 @@
     }
   }
 
-  // lat/lon lines at a round step, labelled at the map's left and bottom edges
+  // lat/lon lines at a round step, labelled at the map's left and top edges
   function drawGraticule() {
     const g = layers.grid;
     g.clearLayers();
@@ -112,7 +112,7 @@
     }
     for (let lng = Math.ceil(b.getWest() / step) * step; lng < b.getEast(); lng += step) {
       L.polyline([[b.getSouth(), lng], [b.getNorth(), lng]], style).addTo(g);
-      label(`${lng.toFixed(digits)}°`, [b.getSouth(), lng]);
+      label(`${lng.toFixed(digits)}°`, [b.getNorth(), lng]);
     }
   }
 
