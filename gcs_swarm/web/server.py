@@ -13,10 +13,11 @@ vendored Leaflet; ``GET /ws`` a WebSocket that streams, as JSON text messages:
 
 ``POST /command`` takes the same command as a JSON body and answers with the reply.
 
-The stream publishes every `STREAM_PERIOD_S` of the run's clock (5 Hz in mission time), at
-least every MAX_PERIOD_WALL_S and at most every MIN_PERIOD_WALL_S of wall time (10 to 30 Hz):
-a run sped up K times is still drawn at >= 5 Hz of its own time up to K = 2 (6 at 30 Hz). A
-client that reads slowly skips states (it always gets the latest), never holds up the loop.
+The stream publishes every `STREAM_PERIOD_S` of the run's clock (6.7 Hz in mission time, a
+margin over the issue's 5 Hz), at least every MAX_PERIOD_WALL_S and at most every
+MIN_PERIOD_WALL_S of wall time (10 to 30 Hz): a run sped up K times is drawn at >= 5 Hz of its
+own time up to K = 6 (then 30 Hz of wall time). A client that reads slowly skips states (it
+always gets the latest), never holds up the loop.
 
 Who may use it: bound to a loopback address, requests must name a loopback host (a web page
 elsewhere cannot reach it by DNS rebinding); bound to any other address, every request must
@@ -50,7 +51,7 @@ from . import WebError
 STATIC_DIR = Path(__file__).parent / "static"
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
-STREAM_PERIOD_S = 0.2  # mission seconds between states: 5 Hz in the run's own clock
+STREAM_PERIOD_S = 0.15  # mission seconds between states: 6.7 Hz in the run's own clock
 MAX_PERIOD_WALL_S = 0.1  # at least 10 states per wall second
 MIN_PERIOD_WALL_S = 1.0 / 30.0  # at most 30 (a run at --speed max)
 #: wall seconds between coverage messages (each is the whole grid, up to 8 KiB of bits: the
@@ -196,9 +197,10 @@ class WebServer:
 
     async def start(self) -> None:
         """Listen; WebError if the address cannot be had."""
-        runner = web.AppRunner(self.app, access_log=None, handle_signals=False)
+        runner = web.AppRunner(self.app, access_log=None, handle_signals=False,
+                               shutdown_timeout=1.0)
         await runner.setup()
-        site = web.TCPSite(runner, self.endpoint.host, self.endpoint.port, shutdown_timeout=1.0)
+        site = web.TCPSite(runner, self.endpoint.host, self.endpoint.port)
         try:
             await site.start()
         except OSError as exc:

@@ -25,7 +25,7 @@ from gcs_swarm.web.feed import SessionFeed
 #: the mission frame <- vehicle NED map is used in its affine form (frames.py: 1.6 mm at
 #: 100 m from the vehicle's origin) and the page gets mm (state.DECIMALS): 1 cm bounds both
 POSITION_TOL_M = 0.01
-STATE_PERIOD_S = 0.2  # the stream's period in the run's clock (server.STREAM_PERIOD_S)
+STATE_PERIOD_S = 0.2  # a state every 0.2 s of the run's clock: the 5 Hz
 
 
 def _fly_with_states(on_state=None, operator=None):
