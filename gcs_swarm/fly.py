@@ -515,12 +515,16 @@ def make_clock(plan: FlyPlan, gate: LockstepGate | None) -> Clock:
 
 def run_fly(args: argparse.Namespace) -> int:
     """`gcs-swarm fly MISSION [--out DIR] [--connect URL ...] [--speed K] [--signing-key HEX]
-    [--quiet]`; returns DESIGN.md's exit code.
+    [--quiet] [--web [HOST:]PORT] [--web-tiles URL|none]`; returns DESIGN.md's exit code.
 
     SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the run safely (`gcs_swarm.stopping`): the end
     action on every airborne vehicle, a wait for it bounded in wall time (a second signal
     skips it), every output written, the built-in simulator stopped last, exit status 1 and
     a sentence saying what happened. ``fly.log`` in the output directory logs the run.
+
+    ``--web [HOST:]PORT`` serves the live page (`gcs_swarm.web`) from this event loop, bound
+    before any vehicle is started (an address that cannot be had is exit 2); off loopback
+    with a fresh token, printed with the address on stderr and in fly.log.
 
     Optional attributes (tests, scripts): ``sim_ports`` (see `plan_fly`),
     ``connect_timeout_s`` (mission seconds to wait for the vehicles, default 30),

@@ -32,7 +32,6 @@ from gcs_swarm.mavlink import dialect  # noqa: F401  (MAVLink 2 before mavutil r
 
 pytestmark = pytest.mark.integration
 
-ROOT = Path(__file__).parents[2]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMEDRIVER = shutil.which("chromedriver")
 if CHROMIUM is None or CHROMEDRIVER is None:

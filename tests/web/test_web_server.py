@@ -8,19 +8,23 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import socket
 import time
 from collections.abc import AsyncIterator, Callable
+from pathlib import Path
 from typing import Any
 
 import aiohttp
 import numpy as np
 import pytest
+from test_fly_helpers import BARRIER3, fly_args, free_port_bases, write_mission
 from web_fleet import moving_mission
 
 from gcs_swarm.clocks import MissionClock
 from gcs_swarm.coordinator.phases import Phase, PhaseConfig
 from gcs_swarm.coordinator.session import CoordinatorSession
-from gcs_swarm.fly import FlyApp
+from gcs_swarm.errors import EXIT_BAD_INPUT
+from gcs_swarm.fly import FlyApp, run_fly
 from gcs_swarm.web import feed as feed_module
 from gcs_swarm.web.feed import SessionFeed
 from gcs_swarm.web.server import Endpoint, WebServer, parse_endpoint
@@ -245,3 +249,22 @@ def test_web_endpoint_parsing(text: str, host: str, port: int) -> None:
 def test_bad_web_endpoints_say_what_is_wanted(text: str) -> None:
     with pytest.raises(ValueError, match="--web"):
         parse_endpoint(text)
+
+
+def test_fly_with_a_bad_web_address_is_bad_input_before_anything_flies(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    mission = write_mission(tmp_path, BARRIER3.format(duration=10))
+    for value, says in (("mission.yaml", "--web wants [HOST:]PORT"),
+                        ("70000", "port 70000 is not in 0..65535")):
+        code = run_fly(fly_args(mission, tmp_path / "out", web=value,
+                                sim_ports=free_port_bases(3)))
+        assert code == EXIT_BAD_INPUT and says in capsys.readouterr().err
+    with socket.socket() as taken:  # a port another program holds
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        code = run_fly(fly_args(mission, tmp_path / "out2", web=f"127.0.0.1:{port}",
+                                sim_ports=free_port_bases(3)))
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT and f"--web: cannot listen on 127.0.0.1:{port}" in err
+    assert not (tmp_path / "out2" / "sim-bridge.log").exists()  # no simulator was started
