@@ -692,6 +692,7 @@ def run_fly(args: argparse.Namespace) -> int:
                 tlog.close()
                 session.close()
             extra: dict[str, Any] = {
+                "mission_file": str(Path(args.mission).resolve()),  # (`watch` replays it)
                 "speed": "max" if math.isinf(plan.speed) else plan.speed,
                 "lockstep": plan.lockstep, "simulator": plan.simulator is not None,
                 "stream_requests": app.core.streams.summary(),

@@ -18,7 +18,7 @@ Everything is read from the session and its fleet as the terminal view reads it
 from __future__ import annotations
 
 import math
-from collections.abc import Hashable
+from collections.abc import Hashable, Sequence
 from typing import Any
 
 import numpy as np
@@ -27,10 +27,12 @@ from numpy.typing import NDArray
 from gcs_swarm.coordinator.lifecycle import VehicleLifecycle, VehicleState
 from gcs_swarm.coordinator.link_quality import LinkQuality
 from gcs_swarm.coordinator.loop import TickCommand
-from gcs_swarm.coordinator.phases import Phase
-from gcs_swarm.coordinator.session import CoordinatorSession
+from gcs_swarm.coordinator.phases import Event, Phase
+from gcs_swarm.coordinator.session import CoordinatorSession, TickRows
+from gcs_swarm.coverage.motion import RegionMotion
+from gcs_swarm.geometry.region import PlanarRegion
 from gcs_swarm.geometry.voronoi import partition_swarm
-from gcs_swarm.mission.domain import PathTask, SurveyTask
+from gcs_swarm.mission.domain import Mission, Origin, PathTask, SurveyTask
 from gcs_swarm.vehicles.proxy import VehicleProxy
 
 from .coverage import LiveCoverage
@@ -65,11 +67,17 @@ def scene_key(session: CoordinatorSession) -> Hashable:
 
 
 def scene(session: CoordinatorSession, coverage: LiveCoverage | None) -> dict[str, Any]:
-    """The rarely changing part (module docstring); the server adds its own part (the tile
-    layer)."""
-    mission = session.mission
+    """The rarely changing part (module docstring) of a live session; the server adds its
+    own part (the tile layer)."""
+    return scene_of(session.mission, session.loop.motion, session.fleet.mission_origin,
+                    coverage)
+
+
+def scene_of(mission: Mission, motion: RegionMotion, origin: Origin | None,
+             coverage: LiveCoverage | None) -> dict[str, Any]:
+    """The scene of ``mission`` flown with F(t) = ``motion`` about ``origin`` (a live session's
+    or a recorded run's)."""
     task = mission.task
-    motion = session.loop.motion
     field: list[list[float]] | None = None
     exclusions: list[list[list[float]]] = []
     obstacles: list[dict[str, Any]] = []
@@ -83,7 +91,6 @@ def scene(session: CoordinatorSession, coverage: LiveCoverage | None) -> dict[st
     end = motion.end_s if motion.end_s is not None else mission.duration_s
     times = np.linspace(0.0, max(float(end), 0.0), PATH_SAMPLES)
     path = np.array([motion.region_at(float(t)).vertices_m.mean(axis=0) for t in times])
-    origin = session.fleet.mission_origin
     start = np.asarray(mission.vehicles.initial_positions_m, dtype=float)
     pts = [path[:, :2], start[:, :2], motion.region_at(0.0).vertices_m[:, :2]]
     if field is not None:
@@ -109,16 +116,24 @@ def scene(session: CoordinatorSession, coverage: LiveCoverage | None) -> dict[st
 def cells_of(session: CoordinatorSession, cmd: TickCommand) -> list[dict[str, Any]]:
     """The Voronoi cells (top view) and centroids of the tick ``cmd`` over F(t) at its time,
     one per vehicle of the tick."""
-    if not cmd.sys_ids:
+    return cells_json(session.loop.motion.region_at(cmd.t_s), cmd.sys_ids, cmd.pos_m,
+                      cmd.centroid_m)
+
+
+def cells_json(region: PlanarRegion, sys_ids: Sequence[int], pos_m: FloatArray,
+               centroid_m: FloatArray | None = None) -> list[dict[str, Any]]:
+    """The Voronoi cells (top view) of vehicles ``sys_ids`` at ``pos_m`` (N, 3) over
+    ``region``, with their centroids (the partition's own when ``centroid_m`` is None)."""
+    if not len(sys_ids):
         return []
-    region = session.loop.motion.region_at(cmd.t_s)
-    part = partition_swarm(region, cmd.pos_m, want_cells=True)
+    part = partition_swarm(region, pos_m, want_cells=True)
+    centroids = part.centroid_world_m if centroid_m is None else centroid_m
     out = []
-    for k, sid in enumerate(cmd.sys_ids):
+    for k, sid in enumerate(sys_ids):
         ring_b = part.cell_vertices_b[k]
         ring = region.to_world(ring_b) if len(ring_b) else np.zeros((0, 3))
         out.append({"sys_id": sid, "cell_m": _xy(ring),
-                    "centroid_m": np.round(cmd.centroid_m[k], DECIMALS).tolist()})
+                    "centroid_m": np.round(centroids[k], DECIMALS).tolist()})
     return out
 
 
@@ -151,13 +166,14 @@ def heading_deg(v: VehicleProxy) -> float | None:
     return round(90.0 - math.degrees(yaw_enu), 1) % 360.0  # (359.99 is 0.0, not 360.0)
 
 
-def trails(session: CoordinatorSession, ids: list[int]) -> dict[int, list[list[float]]]:
+def trails(rows: TickRows, rate_hz: float, ids: list[int],
+           upto: int | None = None) -> dict[int, list[list[float]]]:
     """Each vehicle's positions (top view) over the last TRAIL_S task seconds of the
-    trajectory log, at most TRAIL_POINTS each."""
-    rows = session.stats.rows
-    n = rows.tick_count
-    per_tick_s = 1.0 / max(session.mission.control.rate_hz, 1e-9)
-    window = rows.ticks_from(n - math.ceil(TRAIL_S / per_tick_s) - 1)
+    trajectory log ``rows`` (logged at ``rate_hz``; ``upto``: its ticks before this index
+    only), at most TRAIL_POINTS each."""
+    n = rows.tick_count if upto is None else min(upto, rows.tick_count)
+    start = max(n - math.ceil(TRAIL_S * rate_hz) - 1, 0)
+    window = rows.ticks_from(start)[: n - start]
     stride = max(1, len(window) // TRAIL_POINTS)
     picked = window[::-1][::stride][::-1]  # (the latest tick always in)
     out: dict[int, list[list[float]]] = {sid: [] for sid in ids}
@@ -168,6 +184,12 @@ def trails(session: CoordinatorSession, ids: list[int]) -> dict[int, list[list[f
                 trail.append([round(float(pos[row, 0]), DECIMALS),
                               round(float(pos[row, 1]), DECIMALS)])
     return out
+
+
+def events_json(events: Sequence[Event]) -> list[dict[str, Any]]:
+    """The event log's last LOG_EVENTS lines."""
+    return [{"t_s": round(e.t_s, 2), "phase": e.phase.value, "level": e.level, "text": e.text}
+            for e in events[-LOG_EVENTS:]]
 
 
 def state(session: CoordinatorSession, now_s: float, *, link_quality: LinkQuality | None,
@@ -185,7 +207,7 @@ def state(session: CoordinatorSession, now_s: float, *, link_quality: LinkQualit
     if cells is None:
         cells = cells_of(session, cmd) if cmd is not None else []
     ids = sorted(set(fleet.vehicles) | set(ph.plans))
-    trail = trails(session, ids)
+    trail = trails(session.stats.rows, session.mission.control.rate_hz, ids)
     vehicles = []
     for sid in ids:
         v = fleet.vehicles.get(sid)
@@ -217,7 +239,6 @@ def state(session: CoordinatorSession, now_s: float, *, link_quality: LinkQualit
         })
     region = session.loop.motion.region_at(ph.task_time_s(now_s)) if ph.run_start_s is not None \
         else session.loop.motion.region_at(0.0)
-    events = ph.events[-LOG_EVENTS:]
     return {
         "type": "state",
         "t_s": round(now_s, 3),
@@ -236,6 +257,5 @@ def state(session: CoordinatorSession, now_s: float, *, link_quality: LinkQualit
             "version": coverage.version, "covered_m2": round(coverage.covered_m2, 2),
             "fraction": round(coverage.fraction, 5)},
         "events_total": len(ph.events),
-        "events": [{"t_s": round(e.t_s, 2), "phase": e.phase.value, "level": e.level,
-                    "text": e.text} for e in events],
+        "events": events_json(ph.events),
     }
