@@ -90,6 +90,17 @@ def build_parser() -> argparse.ArgumentParser:
                      help="online map tiles for a geodetic mission, a {z}/{x}/{y} URL template "
                           "(default OpenStreetMap's, used only when its host answers); none: "
                           "a plain background")
+    watch = sub.add_parser("watch", help="replay a finished fly run on the live web page")
+    watch.add_argument("out_dir", metavar="OUT_DIR", help="the run's output directory")
+    watch.add_argument("--mission", default=None,
+                       help="the mission file flown (default: the one summary.json names)")
+    watch.add_argument("--web", default=WEB_DEFAULT, metavar="[HOST:]PORT",
+                       help=f"where to serve the page (default {WEB_DEFAULT}); any host but a "
+                            "loopback one needs the token printed")
+    watch.add_argument("--web-tiles", default=None, metavar="URL|none",
+                       help="online map tiles, as for fly")
+    watch.add_argument("--speed", type=_positive_float, default=1.0,
+                       help="task seconds replayed per wall second (default 1)")
     return parser
 
 
@@ -106,6 +117,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from gcs_swarm.survey.plan_command import run_plan
 
             return run_plan(args.mission, args.out, quiet=args.quiet)
+        if args.command == "watch":
+            from gcs_swarm.web.watch import run_watch
+
+            return run_watch(args)
         if args.command == "fly":
             from gcs_swarm.fly import run_fly
 

@@ -252,6 +252,7 @@
     if (st.events_total !== lastEvents) eventLog(st);
   }
 
+  const yesNo = (v, yes, no) => (v === null || v === undefined ? "-" : v ? yes : no);
   const fmt = (v, digits, unit) => (v === null || v === undefined ? "-" : `${v.toFixed(digits)}${unit}`);
 
   function header(st) {
@@ -285,9 +286,9 @@
       card.style.borderLeftColor = STATUS_COLOURS[v.status] || "#999";
       card.querySelector(".status").textContent = v.status;
       const rows = [
-        ["mode", v.mode, "armed", v.armed ? "yes" : "no"],
+        ["mode", v.mode || "-", "armed", yesNo(v.armed, "yes", "no")],
         ["altitude", fmt(v.alt_m, 1, " m"), "speed", fmt(v.speed_m_s, 1, " m/s")],
-        ["battery", fmt(v.battery_pct, 0, " %"), "GPS", v.gps_ok ? "ok" : "no fix"],
+        ["battery", fmt(v.battery_pct, 0, " %"), "GPS", yesNo(v.gps_ok, "ok", "no fix")],
         ["link age", fmt(v.link_age_s, 1, " s"),
           "loss", v.loss_fraction === null ? "-" : `${(100 * v.loss_fraction).toFixed(1)} %`],
       ];
