@@ -28,7 +28,7 @@ from gcs_swarm.coordinator.operator import CommandReply, OperatorCommand
 from gcs_swarm.coordinator.session import TickRows
 from gcs_swarm.coverage.motion import RegionMotion
 from gcs_swarm.errors import MissionError
-from gcs_swarm.mission.domain import Mission, Origin
+from gcs_swarm.mission.domain import Mission, Origin, SurveyTask
 from gcs_swarm.mission.loader import load_mission
 from gcs_swarm.output.files import read_trajectory
 from gcs_swarm.task_motion import motion_for
@@ -104,8 +104,18 @@ def load_recording(out_dir: Path, mission_path: Path | None = None) -> Recording
     run_start = next((e.t_s for e in events if e.text == "phase run"), 0.0)
     replans = summary.get("survey_replans") or []
     replanned = min((r["requested_task_s"] for r in replans), default=None)
-    motion = motion_for(mission.task, n_vehicles=mission.vehicles.count)
+    motion = flown_motion(mission)
     return Recording(mission, motion, origin, rows, tuple(events), replanned, run_start)
+
+
+def flown_motion(mission: Mission) -> RegionMotion:
+    """F(t) as `fly` flew it before any re-plan: a survey's plan from the lane end nearest
+    the team's start (as the control loop plans it), any other task's own motion."""
+    if isinstance(mission.task, SurveyTask):
+        from gcs_swarm.survey.mission_plan import plan_for_mission  # shapely: load on use
+
+        return plan_for_mission(mission).motion
+    return motion_for(mission.task, n_vehicles=mission.vehicles.count)
 
 
 class ReplayFeed:

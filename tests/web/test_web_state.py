@@ -7,6 +7,7 @@ from __future__ import annotations
 import base64
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import shapely
@@ -216,3 +217,23 @@ def test_live_coverage_turns_a_square_footprint_with_the_commanded_heading() -> 
     corner = (int((21.9 - north.origin_m[1]) / north.cell_m),
               int((21.9 - north.origin_m[0]) / north.cell_m))
     assert north.covered[corner] and not turned.covered[corner]  # (21.9, 21.9) is 2.7 m out
+
+
+def test_a_replayed_survey_draws_the_f_the_control_loop_flew() -> None:
+    """`watch` has no session: its F(t) must be the one `fly`'s control loop planned (from
+    the lane end nearest the team's start), not any plan of the same field."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from gcs_swarm.coordinator.loop import ControlLoop
+    from gcs_swarm.mission.loader import load_mission
+    from gcs_swarm.web.replay import flown_motion
+
+    mission = load_mission(Path(__file__).parents[2] / "missions/examples/rectangular-plot.yaml")
+    with ThreadPoolExecutor(1) as pool:
+        loop = ControlLoop(mission, replan_executor=pool)
+        replayed = flown_motion(mission)
+        assert replayed.end_s == loop.motion.end_s
+        for t in np.linspace(0.0, float(replayed.end_s or 0.0), 7):
+            assert np.allclose(replayed.region_at(t).vertices_m,
+                               loop.motion.region_at(t).vertices_m, atol=1e-9)
+        loop.close()
