@@ -204,7 +204,9 @@ class ReplayFeed:
             "progress": round(task_s / self.end_s, 4) if self.end_s > 0 else 1.0,
             "paused": False, "finished": done, "completed": done,
             "region_m": page_state._xy(region.vertices_m) if show_f else [],
-            "cells_t_s": round(task_s, 3), "cells": cells, "vehicles": vehicles,
+            # the recorded tick shown (trajectory.csv's time, 0.1 ms)
+            "cells_t_s": round(float(ticks[0][0]), 4) if ticks else None,
+            "cells": cells, "vehicles": vehicles,
             "coverage": {"version": self.coverage.version,
                          "covered_m2": round(self.coverage.covered_m2, 2),
                          "fraction": round(self.coverage.fraction, 5)},

@@ -64,6 +64,10 @@ def run_watch(args: argparse.Namespace) -> int:
     elif tiles is None:
         tiles = DEFAULT_TILES
 
+    from gcs_swarm.geometry import warm_up
+
+    warm_up()  # the cells' kernels: compiled or loaded now, not while the replay runs
+
     async def main() -> None:
         feed = ReplayFeed(rec, StartOnFirstRead(speed), speed=speed)
         token = WebServer.new_token() if WebServer.needs_token(endpoint) else None

@@ -212,6 +212,9 @@ def test_live_page_in_chromium_draws_the_run_and_lands_vehicle_2(tmp_path: Path)
         if driver is not None:
             driver.quit()
         stop(proc)
+        for pipe in (proc.stdout, proc.stderr):
+            if pipe is not None:
+                pipe.close()
 
     summary = json.loads((out / "summary.json").read_text())
     assert summary["completed"] and summary["vehicles_released"] == [2]

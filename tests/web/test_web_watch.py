@@ -53,7 +53,7 @@ task:
     field: [[0, 0, 0], [6, 0, 0], [6, 14, 0], [0, 14, 0]]
 end_action: land
 """
-WAIT_S = 120.0  # wall seconds for the replay (15 s of task at 20x: < 1 s) on a slow machine
+WAIT_S = 120.0  # wall seconds for the replay (16 s of task at 5x: 3.2 s) on a slow machine
 
 
 def _track(out: Path) -> Track:
@@ -92,7 +92,7 @@ def test_watch_replays_a_finished_run_where_the_trajectory_has_it(tmp_path: Path
     assert summary["mission_file"] == str(mission_path.resolve())
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs_swarm.cli", "watch", str(out), "--web", "127.0.0.1:0",
-         "--speed", "20"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+         "--speed", "5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         assert proc.stderr is not None
         line = proc.stderr.readline()  # the first thing watch says: where the page is
@@ -101,14 +101,18 @@ def test_watch_replays_a_finished_run_where_the_trajectory_has_it(tmp_path: Path
         states, reply = asyncio.run(_replay(m.group(1)))
     finally:
         stop(proc)
+        for pipe in (proc.stdout, proc.stderr):
+            if pipe is not None:
+                pipe.close()
     assert reply["accepted"] is False and "a replay flies nothing" in reply["text"]
     t, ids, pos, _vel = read_trajectory(out / "trajectory.csv")
     times = np.unique(t)
     for st in states:
-        k = np.searchsorted(times, st["task_s"] + 1e-9) - 1
-        if k < 0:
+        shown = st["cells_t_s"]  # the recorded tick the state shows
+        if shown is None:
             continue
-        here = {int(i): p for i, p, tt in zip(ids, pos, t, strict=True) if tt == times[k]}
+        assert shown <= st["task_s"] + 0.5e-3 and shown in times
+        here = {int(i): p for i, p, tt in zip(ids, pos, t, strict=True) if tt == shown}
         for v in st["vehicles"]:
             if v["sys_id"] in here:  # exactly the trajectory's row (mm: the stream's rounding)
                 assert np.allclose(v["pos_enu_m"], here[v["sys_id"]], atol=0.5e-3)
@@ -116,7 +120,9 @@ def test_watch_replays_a_finished_run_where_the_trajectory_has_it(tmp_path: Path
         assert sorted(c["sys_id"] for c in st["cells"]) == sorted(here)
     task_s = [st["task_s"] for st in states]
     assert np.all(np.diff(task_s) >= 0) and states[-1]["task_s"] == times[-1]
-    assert len(states) >= 10  # (at 20x, the stream's 30 Hz of wall time: ~1.5 per task s)
+    # 16 s of task at 5x: 3.2 s of wall time at the stream's 30 Hz (>= 5 Hz of the replay's
+    # own clock: >= 80)
+    assert len(states) >= 16 * 5
     covered = [st["coverage"]["covered_m2"] for st in states]
     assert np.all(np.diff(covered) >= 0) and covered[-1] > covered[0]
     final = coverage_map_for(load_mission(mission_path), _track(out))
