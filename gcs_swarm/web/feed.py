@@ -55,10 +55,17 @@ class SessionFeed:
     def scene(self) -> dict[str, Any]:
         return page_state.scene(self.session, self.coverage)
 
+    def advance(self) -> None:
+        """Take in the ticks logged since the last call (the covered ground): called while
+        no page is open too, so that the first page to open does not hold up the control
+        loop with the whole run's footprints at once."""
+        s = self.session
+        self.coverage.update(s.stats.rows, s.stats.yaw_changes)
+
     def state(self) -> dict[str, Any]:
         """The live state now; the covered ground first takes in the ticks logged since."""
         s = self.session
-        self.coverage.update(s.stats.rows, s.stats.yaw_changes)
+        self.advance()
         cmd = s.stats.last_command
         if cmd is not self._cells_for:  # the cells of a tick are computed once
             self._cells = page_state.cells_of(s, cmd) if cmd is not None else []

@@ -218,6 +218,9 @@ class ReplayFeed:
     def coverage_message(self) -> dict[str, Any]:
         return {"type": "coverage", **self.coverage.covered_json()}
 
+    def advance(self) -> None:
+        """Nothing: the replay moves only while a page watches it."""
+
     async def command(self, cmd: OperatorCommand) -> CommandReply:
         return CommandReply(False, f"{cmd.describe()}: refused: a replay flies nothing")
 

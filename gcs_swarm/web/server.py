@@ -75,6 +75,7 @@ class Feed(Protocol):
     def scene(self) -> dict[str, Any]: ...
     def state(self) -> dict[str, Any]: ...
     def coverage_message(self) -> dict[str, Any]: ...
+    def advance(self) -> None: ...
     async def command(self, cmd: OperatorCommand) -> CommandReply: ...
 
 
@@ -255,9 +256,13 @@ class WebServer:
         """Publish on a fixed schedule (each due time one period after the last, so sleeps
         that overrun do not lower the rate); a loop that fell behind starts afresh."""
         due = time.monotonic()
+        idle_s = -math.inf
         while True:
             if self._clients:
                 self._publish()
+            elif due - idle_s >= COVERAGE_PERIOD_WALL_S:  # no page: keep up, a little at a time
+                self.feed.advance()
+                idle_s = due
             period = self.period_wall_s()
             due += period
             now = time.monotonic()
