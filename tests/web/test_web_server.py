@@ -268,3 +268,36 @@ def test_fly_with_a_bad_web_address_is_bad_input_before_anything_flies(
     err = capsys.readouterr().err
     assert code == EXIT_BAD_INPUT and f"--web: cannot listen on 127.0.0.1:{port}" in err
     assert not (tmp_path / "out2" / "sim-bridge.log").exists()  # no simulator was started
+
+
+def test_with_no_page_open_the_covered_ground_keeps_up() -> None:
+    """The first page to open must not make the control loop take in the whole run's
+    footprints at once: with no client the server takes them in as they come."""
+    from fake_px4 import run_session
+    from web_fleet import moving_fleet
+
+    session, vehicles = moving_fleet()
+    run_session(session, vehicles, 300.0)  # a whole flight logged, nothing taken in yet
+    feed = SessionFeed(session, lambda: 0.0)
+    assert feed.coverage.version == 0
+
+    async def scenario() -> None:
+        advanced = asyncio.Event()
+        advance = feed.advance
+
+        def advance_and_say() -> None:
+            advance()
+            advanced.set()
+
+        feed.advance = advance_and_say  # type: ignore[method-assign]
+        server = WebServer(feed, Endpoint("127.0.0.1", 0), tiles=None)
+        await server.start()
+        try:
+            await asyncio.wait_for(advanced.wait(), WAIT_S)
+            assert feed.coverage.version > 0
+            assert server.published == 0  # no state was built: nobody asked
+        finally:
+            await server.close()
+
+    run(scenario())
+    assert feed.coverage.covered_m2 > 100.0
