@@ -630,7 +630,10 @@ def run_fly(args: argparse.Namespace) -> int:
                 except BaseException:
                     await app.close()
                     raise
-                where = "" if web.token is None else " (the token in it is needed off this host)"
+                where = "" if web.token is None else (
+                    " (the token in it is needed; listening on every interface: another"
+                    " machine uses this one's address)" if plan.web.host in ("0.0.0.0", "::")
+                    else " (the token in it is needed)")
                 err.print(f"web view: {escape(web.url)}{where}", highlight=False, soft_wrap=True)
                 run_log_info(f"web view: {web.url}")
             sim = BuiltinSimulator(plan.simulator, plan.out) if plan.simulator else None

@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import re
 import socket
 import time
 from collections.abc import AsyncIterator, Callable
@@ -301,3 +302,21 @@ def test_with_no_page_open_the_covered_ground_keeps_up() -> None:
 
     run(scenario())
     assert feed.coverage.covered_m2 > 100.0
+
+
+def test_fly_off_loopback_prints_its_token_on_the_terminal_and_in_fly_log(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    mission = write_mission(tmp_path, BARRIER3.format(duration=5))
+    out = tmp_path / "out"
+    code = run_fly(fly_args(mission, out, speed="max", web="0.0.0.0:0",
+                            sim_ports=free_port_bases(3)))
+    assert code == 0
+    err = capsys.readouterr().err
+    m = re.search(r"web view: http://127\.0\.0\.1:(\d+)/\?token=([\w-]{24})", err)
+    assert m, err
+    assert f"web view: http://127.0.0.1:{m[1]}/?token={m[2]}" in (out / "fly.log").read_text()
+    # a fresh token each run
+    code = run_fly(fly_args(mission, tmp_path / "out2", speed="max", web="0.0.0.0:0",
+                            sim_ports=free_port_bases(3)))
+    again = re.search(r"\?token=([\w-]{24})", capsys.readouterr().err)
+    assert code == 0 and again and again[1] != m[2]
