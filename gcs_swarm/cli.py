@@ -39,6 +39,9 @@ def _positive_float(text: str) -> float:
     return value
 
 
+WEB_DEFAULT = "127.0.0.1:8765"  # `fly --web` without a value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="gcs-swarm", description=__doc__)
     parser.add_argument("--version", action="version", version=f"gcs-swarm {__version__}")
@@ -82,6 +85,25 @@ def build_parser() -> argparse.ArgumentParser:
                      help="wall seconds to wait for the end action after Ctrl-C, SIGTERM or "
                           "SIGHUP (default: the end action's timeout at --speed, + 5 s); a "
                           "second Ctrl-C skips the wait")
+    fly.add_argument("--web", nargs="?", const=WEB_DEFAULT, default=None, metavar="[HOST:]PORT",
+                     help=f"serve the live map and the operator's commands in a browser "
+                          f"(default {WEB_DEFAULT}); any host but a loopback one needs the "
+                          "token fly prints")
+    fly.add_argument("--web-tiles", default=None, metavar="URL|none",
+                     help="online map tiles for a geodetic mission, a {z}/{x}/{y} URL template "
+                          "(default OpenStreetMap's, used only when its host answers); none: "
+                          "a plain background")
+    watch = sub.add_parser("watch", help="replay a finished fly run on the live web page")
+    watch.add_argument("out_dir", metavar="OUT_DIR", help="the run's output directory")
+    watch.add_argument("--mission", default=None,
+                       help="the mission file flown (default: the one summary.json names)")
+    watch.add_argument("--web", default=WEB_DEFAULT, metavar="[HOST:]PORT",
+                       help=f"where to serve the page (default {WEB_DEFAULT}); any host but a "
+                            "loopback one needs the token printed")
+    watch.add_argument("--web-tiles", default=None, metavar="URL|none",
+                       help="online map tiles, as for fly")
+    watch.add_argument("--speed", type=_positive_float, default=1.0,
+                       help="task seconds replayed per wall second (default 1)")
     return parser
 
 
@@ -99,6 +121,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             from gcs_swarm.survey.plan_command import run_plan
 
             return run_plan(args.mission, args.out, quiet=args.quiet)
+        if args.command == "watch":
+            from gcs_swarm.web.watch import run_watch
+
+            return run_watch(args)
         if args.command == "fly":
             from gcs_swarm.fly import run_fly
 
