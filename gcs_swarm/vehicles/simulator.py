@@ -111,10 +111,8 @@ def sim_command(spec: SimSpec, spawn_file: Path) -> list[str]:
 def link_spec(rule: LinkFaultRule) -> str:
     """``sim-bridge --link``'s text for one rule (exact values: repr of each float). Mission
     time is the simulator's time: both start when the simulator boots."""
-    items = [f"loss={rule.loss!r}"]
-    if rule.gemodel is not None:
-        items.append("gemodel=" + "/".join(repr(float(v)) for v in rule.gemodel))
-        items = items[1:]  # (either loss or gemodel)
+    items = ([f"loss={rule.loss!r}"] if rule.gemodel is None  # (either loss or gemodel)
+             else ["gemodel=" + "/".join(repr(float(v)) for v in rule.gemodel)])
     items += [f"duplicate={rule.duplicate!r}", f"delay={rule.delay_s!r}",
               f"jitter={rule.jitter_s!r}"]
     if rule.reorder:

@@ -17,6 +17,8 @@ import pytest
 from endpoint_fakes import FakeAutopilot, fake_world
 
 from gcs_swarm.mavlink import FrameParser, Packer, mavlink2
+from gcs_swarm.mission.domain import LinkFaultRule
+from gcs_swarm.vehicles.simulator import link_spec
 from sim_bridge.clock import SimClock
 from sim_bridge.link_model import (
     GilbertElliott,
@@ -165,3 +167,25 @@ def test_world_delays_uplink_commands_in_simulation_time() -> None:
         world.step()
     (_, at_s), = ap.received
     assert sent_s + 0.2 <= at_s + 1e-9 <= sent_s + 0.2 + world.dt_s + 1e-9
+
+
+@pytest.mark.parametrize("rule", [
+    LinkFaultRule(loss=0.3),
+    LinkFaultRule(sys_id=2, direction="down", gemodel=(0.0278, 0.25, 1.0, 0.0), delay_s=0.15,
+                  jitter_s=0.05, reorder=0.05, duplicate=0.05,
+                  blackholes_s=((1e-05, 2.5), (60.0, 65.0))),
+])
+def test_the_mission_rule_fly_passes_is_the_one_the_simulator_applies(rule) -> None:
+    """`fly` writes each ``world: links:`` rule as a ``--link`` (gcs_swarm never imports
+    sim_bridge); the simulator reads back exactly the rule's values."""
+    rules = parse_link(link_spec(rule))
+    directions = ["up", "down"] if rule.direction == "both" else [rule.direction]
+    assert [r.direction for r in rules] == directions
+    for r in rules:
+        f = r.faults
+        assert r.sys_id == rule.sys_id
+        assert (f.loss, f.duplicate, f.reorder, f.delay_s, f.jitter_s, f.blackholes) == (
+            rule.loss, rule.duplicate, rule.reorder, rule.delay_s, rule.jitter_s,
+            rule.blackholes_s)
+        assert (None if f.burst is None else (f.burst.p, f.burst.r, f.burst.loss_bad,
+                                              f.burst.loss_good)) == rule.gemodel
